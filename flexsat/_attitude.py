@@ -1,0 +1,115 @@
+"""Attitude kinematics: unit quaternions, direction-cosine matrices, pitch/yaw/roll.
+
+Conventions (physics notes section 2):
+
+- Quaternions are scalar-first, q = (q0, q1, q2, q3), Hamilton product. The state quaternion q
+  rotates the orbital frame onto the body frame (the active rotation R(q) takes orbital-frame
+  vectors to where the body axes are), so the direction-cosine matrix is
+  C = R(q)^T, C[i, j] = x_i . z_j (row i = body axis i in orbital components, and
+  v_body = C v_orbital).
+- Kinematics: q' = q (x) (0, w_rel) / 2 with w_rel the body's angular velocity relative to the
+  orbital frame in body axes; then C' = -[w_rel x] C.
+- Nominal orientations: ``along_track`` (x1 = z1, x2 = z2, x3 = z3; booms vertical for g = 0)
+  and ``radial`` (x1 = z3, x2 = z2, x3 = -z1). The auxiliary axes x* of the seed (Fig. 4) coincide
+  with the orbital axes at zero angles: C = C_nom C*, C_nom the nominal DCM.
+- Pitch psi, yaw theta, roll phi (the seed's psi, theta, phi) are a 2-3-1 sequence of the
+  auxiliary axes from the orbital axes: C* = R1(phi) R3(theta) R2(psi), first pitch about the
+  orbit normal z2, then yaw about the new 3-axis (the local vertical at zero pitch), then roll
+  about the new 1-axis (along track). R_i(a) are passive (frame) rotations. Singular at
+  yaw = +-pi/2.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+ORIENTATIONS = ("along_track", "radial")
+
+_NOMINAL = {
+    "along_track": np.eye(3),
+    "radial": np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]),
+}
+
+
+def nominal_dcm(orientation: str):
+    """C_nom of a nominal orientation (numpy, 3x3)."""
+    try:
+        return _NOMINAL[orientation]
+    except KeyError:
+        raise ValueError(
+            f"attitude.orientation = {orientation!r}: must be one of {', '.join(ORIENTATIONS)}"
+        ) from None
+
+
+def quat_multiply(a, b):
+    """Hamilton product a (x) b of scalar-first quaternions."""
+    a0, av = a[0], a[1:]
+    b0, bv = b[0], b[1:]
+    return jnp.concatenate([jnp.array([a0 * b0 - av @ bv]), a0 * bv + b0 * av + jnp.cross(av, bv)])
+
+
+def quat_conjugate(q):
+    return q * jnp.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_rate(q, w_rel):
+    """q' = q (x) (0, w_rel) / 2."""
+    q0, qv = q[0], q[1:]
+    return 0.5 * jnp.concatenate([jnp.array([-qv @ w_rel]), q0 * w_rel + jnp.cross(qv, w_rel)])
+
+
+def dcm_from_quat(q):
+    """C = R(q)^T for a (not necessarily normalised) quaternion; C[i, j] = x_i . z_j."""
+    q = q / jnp.linalg.norm(q)
+    q0, v = q[0], q[1:]
+    vx = jnp.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return (q0**2 - v @ v) * jnp.eye(3) + 2.0 * jnp.outer(v, v) - 2.0 * q0 * vx
+
+
+def quat_from_dcm(c):
+    """The unit quaternion (q0 >= 0) with ``dcm_from_quat(q) == c`` (Shepperd's method, numpy)."""
+    r = np.asarray(c).T  # active rotation
+    tr = np.trace(r)
+    cands = np.array([tr, r[0, 0], r[1, 1], r[2, 2]])
+    i = int(np.argmax(cands))
+    if i == 0:
+        q0 = 0.5 * np.sqrt(1.0 + tr)
+        q = np.array([q0, (r[2, 1] - r[1, 2]) / (4 * q0), (r[0, 2] - r[2, 0]) / (4 * q0), (r[1, 0] - r[0, 1]) / (4 * q0)])
+    elif i == 1:
+        q1 = 0.5 * np.sqrt(1.0 + 2 * r[0, 0] - tr)
+        q = np.array([(r[2, 1] - r[1, 2]) / (4 * q1), q1, (r[0, 1] + r[1, 0]) / (4 * q1), (r[0, 2] + r[2, 0]) / (4 * q1)])
+    elif i == 2:
+        q2 = 0.5 * np.sqrt(1.0 + 2 * r[1, 1] - tr)
+        q = np.array([(r[0, 2] - r[2, 0]) / (4 * q2), (r[0, 1] + r[1, 0]) / (4 * q2), q2, (r[1, 2] + r[2, 1]) / (4 * q2)])
+    else:
+        q3 = 0.5 * np.sqrt(1.0 + 2 * r[2, 2] - tr)
+        q = np.array([(r[1, 0] - r[0, 1]) / (4 * q3), (r[0, 2] + r[2, 0]) / (4 * q3), (r[1, 2] + r[2, 1]) / (4 * q3), q3])
+    return q if q[0] >= 0 else -q
+
+
+def _passive(axis: int, a):
+    c, s = jnp.cos(a), jnp.sin(a)
+    one, zero = jnp.ones_like(a), jnp.zeros_like(a)
+    if axis == 0:
+        rows = [[one, zero, zero], [zero, c, s], [zero, -s, c]]
+    elif axis == 1:
+        rows = [[c, zero, -s], [zero, one, zero], [s, zero, c]]
+    else:
+        rows = [[c, s, zero], [-s, c, zero], [zero, zero, one]]
+    return jnp.stack([jnp.stack(r) for r in rows])
+
+
+def dcm_from_angles(pitch, yaw, roll, orientation: str = "along_track"):
+    """C = C_nom R1(roll) R3(yaw) R2(pitch)."""
+    cstar = _passive(0, roll) @ _passive(2, yaw) @ _passive(1, pitch)
+    return jnp.asarray(nominal_dcm(orientation)) @ cstar
+
+
+def angles_from_dcm(c, orientation: str = "along_track"):
+    """(pitch, yaw, roll) of a DCM, inverting ``dcm_from_angles``."""
+    cs = jnp.asarray(nominal_dcm(orientation)).T @ c
+    yaw = jnp.arcsin(jnp.clip(cs[0, 1], -1.0, 1.0))
+    pitch = jnp.arctan2(-cs[0, 2], cs[0, 0])
+    roll = jnp.arctan2(-cs[2, 1], cs[1, 1])
+    return pitch, yaw, roll

@@ -1,0 +1,203 @@
+"""The (4n+3)-DOF equations of motion: mass matrix, forces and the ODE vector field.
+
+Unknowns: the body's inertial angular velocity w (body axes, rad/s) and the N = 4n modal
+coordinates q (m). With T = 1/2 z.M(q).z, z = (w, q'),
+
+    M(q) = [[Theta(q), G(q)], [G(q)^T, A]],
+
+(``_coefficients``) and V = V_gravity + 1/2 q.K q, Lagrange's equations in the quasi-velocities
+w (Euler-Poincare form for the rotation; seed (1.14)-(1.15)) read
+
+    Theta w' + G q'' = tau_g + M^C - Theta' w - G' q' - w x (Theta w + G q'),
+    G^T w' + A q''  = dT/dq - dV/dq - G'^T w - D q',
+
+with Theta' = sum_k q'_k dTheta/dq_k, dT/dq_k = 1/2 w.dTheta/dq_k.w + w.dG/dq_k q',
+tau_g = (3 mu / r^3) k x Theta(q) k the gravity-gradient torque (seed (2.16)-(2.18)),
+dV_g/dq_k = (mu / 2 r^3)(3 k.dTheta/dq_k.k - tr dTheta/dq_k) the gravity generalized forces with
+the geometric stiffness of the foreshortening (seed (2.21)-(2.22)), K q the elastic forces
+(2.24)-(2.26) and D q' the modal damping from the decrements. k = C z3 is the unit radius vector in
+body axes. These are exact Lagrange equations of the second-order energies, so the Jacobi
+integral is conserved exactly on circular orbits without damping.
+
+State vector y (flat, float64): [quaternion (4), w (3), q (N), q' (N), true anomaly nu (1)].
+
+The hot path (``accelerations``) contracts the precomputed tensors once (Theta2 . q), solves the
+(3+N) system by its block structure (constant A^-1, a 3x3 Schur complement inverted in closed
+form) and so does no general linear algebra.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from ._attitude import dcm_from_quat, quat_rate
+from ._coefficients import Coefficients
+from ._orbit import Orbit
+
+
+class State(eqx.Module):
+    """A view of the flat state vector. `quaternion` (4,), `omega` (3,) inertial body rates
+    (rad/s, body axes), `q` (N,) modal coordinates (m), `qdot` (N,), `true_anomaly` (rad)."""
+
+    quaternion: jax.Array
+    omega: jax.Array
+    q: jax.Array
+    qdot: jax.Array
+    true_anomaly: jax.Array
+
+
+def split_state(y, n_coordinates: int) -> State:
+    big_n = n_coordinates
+    return State(y[0:4], y[4:7], y[7 : 7 + big_n], y[7 + big_n : 7 + 2 * big_n], y[7 + 2 * big_n])
+
+
+def join_state(s: State):
+    return jnp.concatenate([s.quaternion, s.omega, s.q, s.qdot, jnp.atleast_1d(s.true_anomaly)])
+
+
+class NoTorque(eqx.Module):
+    """The default guidance/damping torque law M^C = 0."""
+
+    def __call__(self, t, state: State, dcm, coeffs):
+        return jnp.zeros(3, state.omega.dtype)
+
+
+def inertia_tensor(c: Coefficients, q):
+    """Theta(q), the inertia tensor about the deformed satellite's centre of mass (kg m^2)."""
+    th2q = jnp.einsum("klij,l->kij", c.theta2, q)
+    return c.theta0 + jnp.einsum("kij,k->ij", c.theta1 + th2q, q)
+
+
+def coupling_matrix(c: Coefficients, q):
+    """G(q) (3, N), the attitude-flexure inertia coupling."""
+    return c.g0 + jnp.einsum("kil,k->il", c.g1, q)
+
+
+def mass_matrix(c: Coefficients, q):
+    """The (3+N) x (3+N) generalized mass matrix M(q) for z = (w, q')."""
+    th = inertia_tensor(c, q)
+    g = coupling_matrix(c, q)
+    return jnp.block([[th, g], [g.T, c.a]])
+
+
+def _inv3(s):
+    """Closed-form inverse of a 3x3 matrix (batched-friendly; no LAPACK call)."""
+    cof = jnp.stack(
+        [
+            jnp.cross(s[1], s[2]),
+            jnp.cross(s[2], s[0]),
+            jnp.cross(s[0], s[1]),
+        ]
+    )  # rows: cofactors -> adjugate^T
+    det = s[0] @ cof[0]
+    return cof.T / det
+
+
+def gravity_parameters(orbit: Orbit, nu):
+    """(mu / r^3, nu') at true anomaly nu."""
+    r = orbit.radius(nu)
+    return orbit.mu / r**3, orbit.true_anomaly_rate(nu)
+
+
+def forces(c: Coefficients, w, q, qd, k, mu_r3, torque):
+    """Right-hand side f = (f_w, f_q) of M(q) z' = f.
+
+    **Arguments:** coefficients; `w` (3,) inertial body rate; `q`, `qd` (N,); `k` (3,) unit
+    radius vector in body axes; `mu_r3` = mu / r^3 (1/s^2); `torque` (3,) control torque (N m).
+
+    **Returns:** `(f_w (3,), f_q (N,), theta (3, 3), g (3, N))`; the last two are M(q)'s blocks.
+    """
+    th2q = jnp.einsum("klij,l->kij", c.theta2, q)
+    dth = c.theta1 + 2.0 * th2q  # dTheta/dq_k, (N, 3, 3)
+    th = c.theta0 + jnp.einsum("kij,k->ij", c.theta1 + th2q, q)
+    thdot = jnp.einsum("kij,k->ij", dth, qd)
+    g = c.g0 + jnp.einsum("kil,k->il", c.g1, q)
+    gdot = jnp.einsum("kil,k->il", c.g1, qd)
+    h = th @ w + g @ qd
+    thk = th @ k
+    tau_g = 3.0 * mu_r3 * jnp.cross(k, thk)
+    f_w = tau_g + torque - thdot @ w - gdot @ qd - jnp.cross(w, h)
+    # dT/dq - dV_g/dq through Theta: W : dTheta/dq_k with W = w w^T / 2 - (mu/2r^3)(3 k k^T - E).
+    wmat = 0.5 * jnp.outer(w, w) - 0.5 * mu_r3 * (3.0 * jnp.outer(k, k) - jnp.eye(3))
+    f_q = (
+        jnp.einsum("kij,ij->k", dth, wmat)
+        + jnp.einsum("kil,i,l->k", c.g1, w, qd)
+        - gdot.T @ w
+        - c.k @ q
+        - c.d @ qd
+    )
+    return f_w, f_q, th, g
+
+
+def solve_accelerations(c: Coefficients, f_w, f_q, th, g):
+    """Solve M(q) (w', q'') = (f_w, f_q) by the Schur complement on the 3x3 attitude block."""
+    x = c.a_inv @ g.T  # (N, 3)
+    ainv_fq = c.a_inv @ f_q
+    schur = th - g @ x
+    wdot = _inv3(schur) @ (f_w - g @ ainv_fq)
+    qdd = ainv_fq - x @ wdot
+    return wdot, qdd
+
+
+class Params(eqx.Module):
+    """Everything the vector field needs: coefficients, orbit and torque law."""
+
+    coeffs: Coefficients
+    orbit: Orbit
+    torque_law: eqx.Module
+
+
+def vector_field(t, y, params: Params):
+    """dy/dt of the flat state (see module docstring); pure, jit- and vmap-friendly."""
+    c = params.coeffs
+    s = split_state(y, c.n_coordinates)
+    dcm = dcm_from_quat(s.quaternion)
+    mu_r3, nudot = gravity_parameters(params.orbit, s.true_anomaly)
+    k = dcm[:, 2]
+    w_rel = s.omega - nudot * dcm[:, 1]
+    torque = params.torque_law(t, s, dcm, c)
+    f_w, f_q, th, g = forces(c, s.omega, s.q, s.qdot, k, mu_r3, torque)
+    wdot, qdd = solve_accelerations(c, f_w, f_q, th, g)
+    return jnp.concatenate([quat_rate(s.quaternion, w_rel), wdot, s.qdot, qdd, jnp.atleast_1d(nudot)])
+
+
+def energies(c: Coefficients, orbit: Orbit, y):
+    """Kinetic, gravity-gradient and elastic energy (J) and the angular momentum H (body axes).
+
+    V_gravity omits the constant -mu M / r of the centre of mass.
+    """
+    s = split_state(y, c.n_coordinates)
+    dcm = dcm_from_quat(s.quaternion)
+    mu_r3, nudot = gravity_parameters(orbit, s.true_anomaly)
+    k = dcm[:, 2]
+    th = inertia_tensor(c, s.q)
+    g = coupling_matrix(c, s.q)
+    h = th @ s.omega + g @ s.qdot
+    kinetic = 0.5 * s.omega @ th @ s.omega + s.omega @ g @ s.qdot + 0.5 * s.qdot @ c.a @ s.qdot
+    grav = 0.5 * mu_r3 * (3.0 * k @ th @ k - jnp.trace(th))
+    elastic = 0.5 * s.q @ c.k @ s.q
+    return kinetic, grav, elastic, h, nudot * dcm[:, 1]
+
+
+def jacobi_integral(c: Coefficients, orbit: Orbit, y):
+    """h = T + V - Omega . H, the energy in the orbiting frame (J); conserved on circular orbits
+    without damping or control torque (Omega = nu' z2 the frame's angular velocity)."""
+    kinetic, grav, elastic, h, omega_frame = energies(c, orbit, y)
+    return kinetic + grav + elastic - omega_frame @ h
+
+
+def tip_positions(c: Coefficients, q):
+    """Tip positions of both booms, body axes, relative to the hub's centre of mass (2, 3) (m)."""
+    n = c.phi_tip.shape[0]
+    qb = q.reshape(2, 2, n)  # boom, plane, mode
+    inp = qb[:, 0] @ c.phi_tip
+    out = qb[:, 1] @ c.phi_tip
+    shorten = 0.5 / c.length * (
+        jnp.einsum("ba,ac,bc->b", qb[:, 0], c.l_ab, qb[:, 0])
+        + jnp.einsum("ba,ac,bc->b", qb[:, 1], c.l_ab, qb[:, 1])
+    )
+    x2 = jnp.array([0.0, 1.0, 0.0])
+    undeformed = c.roots + c.length * c.axes
+    return undeformed + inp[:, None] * c.inplane + out[:, None] * x2 - shorten[:, None] * c.axes

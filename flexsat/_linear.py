@@ -1,0 +1,250 @@
+"""Relative equilibrium, linearisation and natural modes on a circular orbit.
+
+On a circular orbit of radius a (mean motion n = sqrt(mu / a^3)) the satellite has a relative
+equilibrium fixed in the orbital frame: attitude C_eq (the nominal one, corrected by the solve if
+the design is not symmetric), body rate w = n C_eq z2, and a static boom deflection q_eq under
+the gravity-gradient and centrifugal loads (non-zero for swept booms, g != 0). It is found by
+Newton's method on the static equations f(w, q, q' = 0) = 0 (``_dynamics.forces``), with implicit
+derivatives (``jax.lax.custom_root``), so it is differentiable in every parameter.
+
+The linearisation is the Jacobian of the full vector field in the coordinates
+x = (dtheta, w, q, q') about that equilibrium, with the attitude perturbed as
+quat = quat_eq (x) exp(dtheta / 2) and dtheta' = 2 vec(quat^-1 (x) quat'). Its eigenvalues
+lambda give the natural frequencies |lambda| (rad/s) and damping ratios -Re(lambda) / |lambda|.
+Elliptic orbits have no fixed equilibrium: ``modes`` then warns and analyses the circular orbit of
+the same semi-major axis.
+
+Mode labels come from where the mode's (mass-weighted) displacement lives: ``pitch`` (about the
+orbit normal, body x2), ``roll/yaw`` (body x1, x3), or boom bending ``in-plane``/``out-of-plane``
+(in the x1-x3 plane of the booms or along x2), ``symmetric`` (mirror-symmetric under x3 -> -x3:
+the bow shape that moves the centre of mass and is stiffened by hub recoil) or ``antisymmetric``
+(the S shape that couples with rotation).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._attitude import dcm_from_quat, nominal_dcm, quat_conjugate, quat_from_dcm, quat_multiply
+from ._coefficients import Coefficients, coefficients
+from ._dynamics import NoTorque, Params, forces, tip_positions, vector_field
+from ._orbit import Orbit
+from ._satellite import Satellite
+
+
+def _rotvec_quat(v):
+    angle = jnp.sqrt(v @ v + 1e-300)
+    half = 0.5 * angle
+    return jnp.concatenate([jnp.atleast_1d(jnp.cos(half)), jnp.sin(half) / angle * v])
+
+
+def _circular(orbit: Orbit) -> Orbit:
+    return Orbit(orbit.mu, orbit.semi_major_axis, jnp.zeros_like(orbit.eccentricity), 0.0)
+
+
+def _static_residual(x, coeffs: Coefficients, n_rate, quat_nom):
+    dth, q = x[:3], x[3:]
+    quat = quat_multiply(quat_nom, _rotvec_quat(dth))
+    dcm = dcm_from_quat(quat)
+    w = n_rate * dcm[:, 1]
+    f_w, f_q, _, _ = forces(coeffs, w, q, jnp.zeros_like(q), dcm[:, 2], n_rate**2, jnp.zeros(3))
+    return jnp.concatenate([f_w, f_q])
+
+
+def _newton(residual, x0):
+    def body(_, x):
+        jac = jax.jacfwd(residual)(x)
+        return x - jnp.linalg.solve(jac, residual(x))
+
+    return jax.lax.fori_loop(0, 12, body, x0)
+
+
+class Equilibrium(eqx.Module):
+    """Relative equilibrium on a circular orbit: `quaternion` (4,), `omega` (3,) (rad/s),
+    `q` (N,) static modal deflection (m), `tip_deflection` (2, 3) of both tips (m, body axes,
+    relative to the undeformed tips), `residual` (max |f| at the solution)."""
+
+    quaternion: jax.Array
+    omega: jax.Array
+    q: jax.Array
+    tip_deflection: jax.Array
+    residual: jax.Array
+
+
+def equilibrium(sat: Satellite, orbit: Orbit, orientation: str = "along_track", coeffs=None):
+    """Solve for the relative equilibrium (differentiable, implicit derivatives)."""
+    coeffs = coefficients(sat) if coeffs is None else coeffs
+    n_rate = _circular(orbit).mean_motion
+    quat_nom = jnp.asarray(quat_from_dcm(nominal_dcm(orientation)))
+    big_n = coeffs.n_coordinates
+
+    def residual(x):
+        return _static_residual(x, coeffs, n_rate, quat_nom)
+
+    def solve(f, x0):
+        return _newton(f, x0)
+
+    def tangent_solve(g, y):
+        return jnp.linalg.solve(jax.jacfwd(g)(y), y)
+
+    x = jax.lax.custom_root(residual, jnp.zeros(3 + big_n), solve, tangent_solve)
+    quat = quat_multiply(quat_nom, _rotvec_quat(x[:3]))
+    q = x[3:]
+    undeformed = coeffs.roots + coeffs.length * coeffs.axes
+    return Equilibrium(
+        quaternion=quat,
+        omega=n_rate * dcm_from_quat(quat)[:, 1],
+        q=q,
+        tip_deflection=tip_positions(coeffs, q) - undeformed,
+        residual=jnp.max(jnp.abs(residual(x))),
+    )
+
+
+def state_matrix(sat: Satellite, orbit: Orbit, orientation: str = "along_track", torque_law=None):
+    """The linearised system x' = A x, x = (dtheta, w, q, q'), and the equilibrium.
+
+    **Returns:** `(A (6 + 2N, 6 + 2N), Equilibrium)`.
+    """
+    coeffs = coefficients(sat)
+    circ = _circular(orbit)
+    eq = equilibrium(sat, circ, orientation, coeffs)
+    params = Params(coeffs, circ, NoTorque() if torque_law is None else torque_law)
+    big_n = coeffs.n_coordinates
+
+    def reduced(x):
+        dth, w, q, qd = x[:3], x[3:6], x[6 : 6 + big_n], x[6 + big_n :]
+        quat = quat_multiply(eq.quaternion, _rotvec_quat(dth))
+        y = jnp.concatenate([quat, w, q, qd, jnp.zeros(1)])
+        dy = vector_field(0.0, y, params)
+        dquat = dy[0:4]
+        dth_dot = 2.0 * quat_multiply(quat_conjugate(quat), dquat)[1:]
+        return jnp.concatenate([dth_dot, dy[4:7], dy[7 : 7 + big_n], dy[7 + big_n : 7 + 2 * big_n]])
+
+    x0 = jnp.concatenate([jnp.zeros(3), eq.omega, eq.q, jnp.zeros(big_n)])
+    return jax.jacfwd(reduced)(x0), eq
+
+
+_state_matrix_jit = eqx.filter_jit(state_matrix)
+
+_GROUPS = (
+    "pitch",
+    "roll/yaw",
+    "in-plane symmetric bending",
+    "in-plane antisymmetric bending",
+    "out-of-plane symmetric bending",
+    "out-of-plane antisymmetric bending",
+)
+
+
+def _label(vec, theta0, amat, n):
+    """Dominant motion of one eigenvector (displacement part)."""
+    dth = vec[:3]
+    qb = vec[6 : 6 + 4 * n].reshape(2, 2, n)  # boom, plane, mode
+    att = np.abs(dth) ** 2 * np.diag(theta0)
+    # Mirror x3 -> -x3 maps boom-1 in-plane q to boom-2 -q, out-of-plane q to +q.
+    in_sym = (qb[0, 0] - qb[1, 0]) / np.sqrt(2)
+    in_anti = (qb[0, 0] + qb[1, 0]) / np.sqrt(2)
+    out_sym = (qb[0, 1] + qb[1, 1]) / np.sqrt(2)
+    out_anti = (qb[0, 1] - qb[1, 1]) / np.sqrt(2)
+
+    def e(v):
+        return float(np.real(np.conj(v) @ amat @ v))
+
+    shares = np.array([att[1], att[0] + att[2], e(in_sym), e(in_anti), e(out_sym), e(out_anti)])
+    return _GROUPS[int(np.argmax(shares))], shares / max(shares.sum(), 1e-300)
+
+
+class Modes(eqx.Module):
+    """Natural modes about the relative equilibrium, ascending in frequency.
+
+    `frequencies_rad_s`, `damping_ratios`, `labels`, `eigenvalues` (complex, one per mode),
+    `shares` (mode, group) fraction of each mode's displacement in each ``_GROUPS`` entry,
+    `stable` (no eigenvalue with Re > 1e-6 n), `equilibrium`, `orbital_rate_rad_s`.
+    """
+
+    frequencies_rad_s: np.ndarray
+    damping_ratios: np.ndarray
+    labels: list
+    eigenvalues: np.ndarray
+    shares: np.ndarray
+    stable: bool
+    equilibrium: Equilibrium
+    orbital_rate_rad_s: float
+    max_real_part: float
+
+    def as_dict(self):
+        return {
+            "frequencies_rad_s": [float(x) for x in self.frequencies_rad_s],
+            "damping_ratios": [float(x) for x in self.damping_ratios],
+            "labels": list(self.labels),
+            "stable": bool(self.stable),
+            "max_real_part_rad_s": float(self.max_real_part),
+            "orbital_rate_rad_s": float(self.orbital_rate_rad_s),
+            "equilibrium_tip_deflection_m": [float(x) for x in np.asarray(self.equilibrium.tip_deflection[0])],
+            "equilibrium_modal_q_m": [float(x) for x in np.asarray(self.equilibrium.q)],
+            "eigenvalues_real": [float(x) for x in np.real(self.eigenvalues)],
+            "eigenvalues_imag": [float(x) for x in np.imag(self.eigenvalues)],
+        }
+
+
+def modes(sat: Satellite, orbit: Orbit, orientation: str = "along_track", torque_law=None) -> Modes:
+    """Equilibrium, linearisation and labelled natural modes (see the module docstring).
+
+    Warns (``UserWarning``) if the orbit is elliptic (the circular orbit of the same semi-major
+    axis is analysed) or if the equilibrium is unstable.
+    """
+    nominal_dcm(orientation)
+    if float(orbit.eccentricity) > 0:
+        warnings.warn(
+            f"modes: the orbit is elliptic (e = {float(orbit.eccentricity):g}); analysing the "
+            "circular orbit of the same semi-major axis",
+            stacklevel=2,
+        )
+    amat, eq = _state_matrix_jit(sat, orbit, orientation, torque_law)
+    amat = np.asarray(amat)
+    lam, vecs = np.linalg.eig(amat)
+    n_rate = float(_circular(orbit).mean_motion)
+    n = sat.n_modes
+    n_dof = 3 + 4 * n
+    scale = max(np.abs(lam).max(), n_rate)
+    osc = np.where(lam.imag > 1e-9 * scale)[0]
+    real = np.where(np.abs(lam.imag) <= 1e-9 * scale)[0]
+    real = real[np.argsort(-lam[real].real)][: max(0, 2 * n_dof - 2 * len(osc)) // 2]
+    keep = np.concatenate([osc, real])
+    lam_k, vec_k = lam[keep], vecs[:, keep]
+    freq = np.abs(lam_k)
+    zeta = -lam_k.real / np.where(freq > 0, freq, 1.0)
+    order = np.argsort(freq)
+    coeffs = coefficients(sat)
+    amat_boom = np.asarray(
+        sat.booms.mass * coeffs.integrals.A_star
+        + sat.booms.tip_mass * np.outer(coeffs.phi_tip, coeffs.phi_tip)
+    )
+    labels, shares = [], []
+    for i in order:
+        lab, sh = _label(vec_k[:, i], np.asarray(coeffs.theta0), amat_boom, n)
+        labels.append(lab)
+        shares.append(sh)
+    max_re = float(lam.real.max())
+    stable = bool(max_re <= 1e-6 * n_rate)
+    if not stable:
+        warnings.warn(
+            f"modes: the relative equilibrium is unstable (max Re(lambda) = {max_re:.3e} rad/s)",
+            stacklevel=2,
+        )
+    return Modes(
+        frequencies_rad_s=freq[order],
+        damping_ratios=zeta[order],
+        labels=labels,
+        eigenvalues=lam_k[order],
+        shares=np.array(shares),
+        stable=stable,
+        equilibrium=eq,
+        orbital_rate_rad_s=n_rate,
+        max_real_part=max_re,
+    )
