@@ -1,0 +1,19 @@
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+
+
+@pytest.fixture
+def getkey():
+    """A fresh PRNG key per call, deterministic per test."""
+    counter = iter(range(10**6))
+
+    def _getkey():
+        return jax.random.PRNGKey(next(counter))
+
+    return _getkey
