@@ -114,6 +114,12 @@ class Coefficients(eqx.Module):
     integrals: ModalIntegrals
     boom_frequencies: jax.Array
     zeta: jax.Array
+    # Packed forms of the tensors above for the force evaluation: every term is a constant
+    # matrix times a vector of state monomials, so the hot path is three matrix products (GEMMs
+    # under vmap) plus small fused elementwise work. See ``_dynamics.forces``.
+    lin_rows: jax.Array  # (9 + 3N + 3, N): rows [theta1 (ij; k); g1 (i, l; k); g0 (i; l)]
+    quad_rows: jax.Array  # (12, N^2): rows [theta2 (ij; k l); g1 (i; k l)]
+    fq_matrix: jax.Array  # (N, 9 + 9N + 3N + 2N): [theta1 | 2 theta2 | gyroscopic | -K | -D]
 
     @property
     def n_coordinates(self) -> int:
@@ -236,7 +242,6 @@ def coefficients(sat: Satellite, n_quad: int = 64) -> Coefficients:
     damp, omega_boom = _modal_damping(amat, stiff, zeta)
     kmat = jnp.kron(jnp.eye(4), stiff)
     dmat = jnp.kron(jnp.eye(4), damp)
-    omega_boom = omega_boom  # rad/s, clamped-boom (cantilever with tip mass) frequencies
 
     return Coefficients(
         theta0=theta0,
@@ -261,6 +266,22 @@ def coefficients(sat: Satellite, n_quad: int = 64) -> Coefficients:
         integrals=ints,
         boom_frequencies=omega_boom,
         zeta=zeta,
+        lin_rows=jnp.concatenate(
+            [theta1.transpose(1, 2, 0).reshape(9, big_n), g1.transpose(1, 2, 0).reshape(3 * big_n, big_n), g0]
+        ),
+        quad_rows=jnp.concatenate(
+            [theta2.transpose(2, 3, 0, 1).reshape(9, big_n**2), g1.transpose(1, 0, 2).reshape(3, big_n**2)]
+        ),
+        fq_matrix=jnp.concatenate(
+            [
+                theta1.reshape(big_n, 9),
+                2.0 * theta2.reshape(big_n, 9 * big_n),
+                g1.reshape(big_n, 3 * big_n) - g1.transpose(2, 1, 0).reshape(big_n, 3 * big_n),
+                -kmat,
+                -dmat,
+            ],
+            axis=1,
+        ),
     )
 
 

@@ -109,35 +109,40 @@ def forces(c: Coefficients, w, q, qd, k, mu_r3, torque):
 
     **Returns:** `(f_w (3,), f_q (N,), theta (3, 3), g (3, N))`; the last two are M(q)'s blocks.
     """
-    th2q = jnp.einsum("klij,l->kij", c.theta2, q)
-    dth = c.theta1 + 2.0 * th2q  # dTheta/dq_k, (N, 3, 3)
-    th = c.theta0 + jnp.einsum("kij,k->ij", c.theta1 + th2q, q)
-    thdot = jnp.einsum("kij,k->ij", dth, qd)
-    g = c.g0 + jnp.einsum("kil,k->il", c.g1, q)
-    gdot = jnp.einsum("kil,k->il", c.g1, qd)
-    h = th @ w + g @ qd
-    thk = th @ k
-    tau_g = 3.0 * mu_r3 * jnp.cross(k, thk)
-    f_w = tau_g + torque - thdot @ w - gdot @ qd - jnp.cross(w, h)
-    # dT/dq - dV_g/dq through Theta: W : dTheta/dq_k with W = w w^T / 2 - (mu/2r^3)(3 k k^T - E).
-    wmat = 0.5 * jnp.outer(w, w) - 0.5 * mu_r3 * (3.0 * jnp.outer(k, k) - jnp.eye(3))
-    f_q = (
-        jnp.einsum("kij,ij->k", dth, wmat)
-        + jnp.einsum("kil,i,l->k", c.g1, w, qd)
-        - gdot.T @ w
-        - c.k @ q
-        - c.d @ qd
-    )
+    big_n = q.shape[0]
+    # Constant matrices times state monomials: three matrix products in all (GEMMs under vmap).
+    lin = c.lin_rows @ jnp.stack([q, qd], axis=1)  # (9 + 3N + 3, 2)
+    quad = c.quad_rows @ jnp.stack(
+        [jnp.outer(q, q).reshape(-1), jnp.outer(q, qd).reshape(-1), jnp.outer(qd, qd).reshape(-1)], axis=1
+    )  # (12, 3)
+    th = (c.theta0.reshape(9) + lin[:9, 0] + quad[:9, 0]).reshape(3, 3)
+    thdot = (lin[:9, 1] + 2.0 * quad[:9, 1]).reshape(3, 3)  # sum_k dTheta/dq_k q'_k
+    g = lin[9 : 9 + 3 * big_n, 0].reshape(3, big_n) + c.g0
+    g_qd = lin[9 + 3 * big_n :, 1] + quad[9:, 1]  # G(q) q'
+    gdot_qd = quad[9:, 2]  # G'(q) q'
+    h = _mv(th, w) + g_qd
+    tau_g = 3.0 * mu_r3 * jnp.cross(k, _mv(th, k))
+    f_w = tau_g + torque - _mv(thdot, w) - gdot_qd - jnp.cross(w, h)
+    # dT/dq - dV_g/dq through Theta is W : dTheta/dq_k, W = w w^T / 2 - (mu/2r^3)(3 k k^T - E);
+    # the q'-terms combine into the gyroscopic matrix (dG/dq_k q').w - G'^T w.
+    wmat = (0.5 * jnp.outer(w, w) - 0.5 * mu_r3 * (3.0 * jnp.outer(k, k) - jnp.eye(3))).reshape(9)
+    feats = jnp.concatenate([wmat, jnp.outer(q, wmat).reshape(-1), jnp.outer(w, qd).reshape(-1), q, qd])
+    f_q = c.fq_matrix @ feats
     return f_w, f_q, th, g
+
+
+def _mv(a, x):
+    """Small matrix-vector product as a fused multiply-reduce (no dot kernel; fast under vmap)."""
+    return jnp.sum(a * x, axis=-1)
 
 
 def solve_accelerations(c: Coefficients, f_w, f_q, th, g):
     """Solve M(q) (w', q'') = (f_w, f_q) by the Schur complement on the 3x3 attitude block."""
-    x = c.a_inv @ g.T  # (N, 3)
-    ainv_fq = c.a_inv @ f_q
-    schur = th - g @ x
-    wdot = _inv3(schur) @ (f_w - g @ ainv_fq)
-    qdd = ainv_fq - x @ wdot
+    xf = c.a_inv @ jnp.concatenate([g.T, f_q[:, None]], axis=1)  # A^-1 [G^T | f_q], (N, 4)
+    gx = jnp.sum(g[:, :, None] * xf[None, :, :], axis=1)  # G A^-1 [G^T | f_q], (3, 4)
+    schur = th - gx[:, :3]
+    wdot = _mv(_inv3(schur), f_w - gx[:, 3])
+    qdd = xf[:, 3] - _mv(xf[:, :3], wdot)
     return wdot, qdd
 
 

@@ -1,0 +1,160 @@
+"""Results as ``xarray.Dataset`` and their netCDF files (h5netcdf engine).
+
+Layout of a results dataset (dimension ``time``; SI units, radians):
+
+- `time` (s); `quaternion` (time, quaternion_component) scalar-first, orbital frame -> body;
+  `dcm` (time, body_axis, orbital_axis) with C[i, j] = x_i . z_j;
+- `pitch`, `yaw`, `roll` (rad), offsets from the nominal orientation (2-3-1 sequence);
+- `omega` (time, body_axis): the body's inertial angular velocity in body axes (rad/s);
+- `modal_q`, `modal_qdot` (time, modal): the 4n modal coordinates (m, m/s), ordered boom 1
+  in-plane, boom 1 out-of-plane, boom 2 in-plane, boom 2 out-of-plane (coordinates
+  `modal_boom`, `modal_plane`, `modal_index` label them);
+- `tip_position` (time, boom, body_axis): tips in body axes relative to the hub's centre of mass
+  (m); `tip_deflection`: the same minus the undeformed tips;
+- `jacobi` (time): the energy in the orbiting frame (J), NaN on elliptic orbits where it is not
+  an integral; `true_anomaly` (time) (rad);
+- `boom_root`, `boom_axis`, `boom_inplane` (boom, body_axis): the undeformed boom geometry.
+
+Dataset attributes: `config_toml` (the full configuration, see ``flexsat.config``),
+`flexsat_version`, `orientation`, `created` (UTC, ISO 8601), `num_steps`, `orbital_period_s`,
+`n_modes`.
+"""
+
+from __future__ import annotations
+
+import datetime
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ._satellite import boom_geometry
+
+ENGINE = "h5netcdf"
+
+# name: (dims after time, units, long_name)
+_VARIABLES = {
+    "quaternion": (
+        ("quaternion_component",),
+        "1",
+        "attitude quaternion (scalar first), orbital frame to body frame",
+    ),
+    "dcm": (
+        ("body_axis", "orbital_axis"),
+        "1",
+        "direction-cosine matrix C[i, j] = x_i . z_j (body axis i, orbital axis j)",
+    ),
+    "pitch": ((), "rad", "pitch angle from the nominal orientation (about the orbit normal)"),
+    "yaw": ((), "rad", "yaw angle from the nominal orientation"),
+    "roll": ((), "rad", "roll angle from the nominal orientation"),
+    "omega": (("body_axis",), "rad/s", "inertial angular velocity of the hub, body axes"),
+    "modal_q": (("modal",), "m", "modal coordinates of boom bending"),
+    "modal_qdot": (("modal",), "m/s", "modal velocities of boom bending"),
+    "tip_position": (
+        ("boom", "body_axis"),
+        "m",
+        "boom tip position, body axes, relative to the hub's centre of mass",
+    ),
+    "tip_deflection": (
+        ("boom", "body_axis"),
+        "m",
+        "boom tip displacement from the undeformed tip, body axes",
+    ),
+    "jacobi": ((), "J", "Jacobi integral (energy in the orbiting frame); NaN if not defined"),
+    "true_anomaly": ((), "rad", "true anomaly of the orbit"),
+}
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def trajectory_to_dataset(traj) -> xr.Dataset:
+    """A ``Trajectory`` as an ``xarray.Dataset`` (layout in the module docstring).
+
+    **Arguments:**
+
+    - `traj`: a ``flexsat.Trajectory``. If it carries no configuration text (``simulate`` called
+      without ``config_toml``), one is rebuilt from its models, with the run's duration and
+      number of saves.
+
+    **Returns:** the dataset, every variable with `units` and `long_name` attributes.
+    """
+    n = int(traj.satellite.n_modes)
+    time = np.asarray(traj.time, dtype=float)
+    data_vars = {}
+    for name, (dims, units, long_name) in _VARIABLES.items():
+        data_vars[name] = (
+            ("time", *dims),
+            np.asarray(getattr(traj, name), dtype=float),
+            {"units": units, "long_name": long_name},
+        )
+    roots, axes, inplane = (np.asarray(a, dtype=float) for a in boom_geometry(traj.satellite.booms))
+    for name, value, units, long_name in (
+        ("boom_root", roots, "m", "boom root, body axes, relative to the hub's centre of mass"),
+        ("boom_axis", axes, "1", "unit vector along the undeformed boom, body axes"),
+        ("boom_inplane", inplane, "1", "unit in-plane bending direction of the boom, body axes"),
+    ):
+        data_vars[name] = (("boom", "body_axis"), value, {"units": units, "long_name": long_name})
+    coords = {
+        "time": ("time", time, {"units": "s", "long_name": "time since the start of the run"}),
+        "quaternion_component": ("quaternion_component", ["q0", "q1", "q2", "q3"]),
+        "body_axis": ("body_axis", ["x1", "x2", "x3"]),
+        "orbital_axis": ("orbital_axis", ["z1", "z2", "z3"]),
+        "boom": ("boom", np.array([1, 2])),
+        "modal_boom": ("modal", np.repeat([1, 2], 2 * n)),
+        "modal_plane": ("modal", np.tile(np.repeat(["in-plane", "out-of-plane"], n), 2)),
+        "modal_index": ("modal", np.tile(np.arange(1, n + 1), 4)),
+    }
+    config_toml = traj.config_toml
+    if not config_toml:
+        from .config import config_from_models
+
+        cfg = config_from_models(
+            traj.satellite, traj.orbit, traj.initial, duration=float(time[-1]), saves=len(time)
+        )
+        config_toml = (
+            "# rebuilt from the Trajectory's models: solver settings were not recorded\n"
+            + cfg.to_toml()
+        )
+    attrs = {
+        "title": "flexsat simulation results",
+        "config_toml": config_toml,
+        "flexsat_version": _version(),
+        "orientation": traj.initial.orientation,
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "num_steps": int(traj.num_steps),
+        "orbital_period_s": float(traj.orbit.period),
+        "n_modes": n,
+    }
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def save_results(ds: xr.Dataset, path: str | Path) -> None:
+    """Write a results dataset to a netCDF-4 file (h5netcdf engine)."""
+    ds.to_netcdf(Path(path), engine=ENGINE)
+
+
+def load_results(path: str | Path) -> xr.Dataset:
+    """Read a results file written by ``save_results`` (fully loaded; the file is closed).
+
+    **Raises:** ``FileNotFoundError`` if there is no such file; ``ValueError`` if it is not a
+    flexsat results file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"results file not found: {path}")
+    try:
+        with xr.open_dataset(path, engine=ENGINE) as ds:
+            ds = ds.load()
+    except OSError as err:
+        raise ValueError(f"{path}: not a readable netCDF-4 file ({err})") from None
+    missing = [v for v in ("pitch", "yaw", "roll", "tip_deflection") if v not in ds]
+    if missing:
+        raise ValueError(f"{path}: not a flexsat results file (no {', '.join(missing)})")
+    return ds
+
+
+__all__ = ["load_results", "save_results", "trajectory_to_dataset"]
