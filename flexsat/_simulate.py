@@ -20,6 +20,8 @@ from ._coefficients import Coefficients, coefficients
 from ._dynamics import (
     NoTorque,
     Params,
+    coupling_matrix,
+    inertia_tensor,
     jacobi_integral,
     mass_matrix,
     split_state,
@@ -142,6 +144,14 @@ def solve(
         slv = SOLVERS[solver](root_finder=root)
     else:
         slv = SOLVERS[solver]()
+    det0 = _schur_det(coeffs, jnp.zeros(coeffs.n_coordinates))
+
+    def out_of_range(t, y, args, **kwargs):
+        # Stop before the second-order model's mass matrix becomes singular (deformation too
+        # large for it) or the state stops being finite; ``simulate`` explains which.
+        q = y[7 : 7 + coeffs.n_coordinates]
+        return (_schur_det(coeffs, q) < 1e-6 * det0) | ~jnp.all(jnp.isfinite(y))
+
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
         slv,
@@ -156,8 +166,16 @@ def solve(
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
         throw=False,
         progress_meter=diffrax.TqdmProgressMeter() if progress else diffrax.NoProgressMeter(),
+        event=diffrax.Event(out_of_range),
     )
     return sol.ys, sol.result, sol.stats["num_steps"]
+
+
+def _schur_det(coeffs: Coefficients, q):
+    """det of the attitude Schur complement Theta - G A^-1 G^T of M(q) (> 0 iff M(q) is PD)."""
+    g = coupling_matrix(coeffs, q)
+    s = inertia_tensor(coeffs, q) - g @ coeffs.a_inv @ g.T
+    return s[0] @ jnp.cross(s[1], s[2])
 
 
 @jax.jit
@@ -214,6 +232,11 @@ class Trajectory(eqx.Module):
 
 
 def _failure_reason(result, coeffs, y_last, max_steps):
+    if result == diffrax.RESULTS.event_occurred:
+        return (
+            "the boom deformation left the range of the small-deformation (second-order) model: "
+            "its mass matrix became (nearly) singular, or the state became non-finite"
+        )
     if result == diffrax.RESULTS.max_steps_reached:
         reason = (
             f"max_steps = {max_steps} reached (raise simulation.max_steps, loosen rtol/atol, or "
