@@ -142,6 +142,7 @@ def _modal_damping(m_boom, k_boom, zeta):
     return (mp * (2.0 * zeta * omega)) @ mp.T, omega
 
 
+@eqx.filter_jit
 def coefficients(sat: Satellite, n_quad: int = 64) -> Coefficients:
     """Assemble every constant coefficient of the equations of motion (differentiable).
 

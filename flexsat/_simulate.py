@@ -202,7 +202,7 @@ class Trajectory(eqx.Module):
     `modal_qdot` (T, 4n) (m/s), `tip_position` (T, 2, 3) body axes relative to the hub's centre
     of mass (m), `tip_deflection` (T, 2, 3) the same minus the undeformed tip, `jacobi` (T,) the
     orbiting-frame energy (J; NaN on elliptic orbits, where it is not defined),
-    `true_anomaly` (T,) (rad), `num_steps`, and the inputs.
+    `true_anomaly` (T,) (rad), `num_steps`, the solver settings and the inputs.
     """
 
     time: np.ndarray
@@ -219,6 +219,10 @@ class Trajectory(eqx.Module):
     jacobi: np.ndarray
     true_anomaly: np.ndarray
     num_steps: int
+    rtol: float
+    atol: float
+    solver: str
+    max_steps: int
     satellite: Satellite
     orbit: Orbit
     initial: InitialConditions
@@ -256,6 +260,32 @@ def _failure_reason(result, coeffs, y_last, max_steps):
     return reason
 
 
+def check_simulation_settings(
+    orbit: Orbit, *, duration_s=None, orbits=None, saves=1001, rtol=1e-8, atol=1e-10,
+    solver="dopri8", max_steps=500_000,
+) -> float:
+    """Check the ``[simulation]`` settings; return the run length in seconds (default one orbit).
+
+    **Raises:** ``ValueError`` naming the offending ``simulation.*`` field and its range.
+    """
+    if duration_s is not None and orbits is not None:
+        raise ValueError("simulation: give either duration (s) or orbits, not both")
+    if duration_s is None:
+        orbits = 1.0 if orbits is None else orbits
+        check_range("simulation.orbits", orbits, gt=0)
+        duration_s = float(orbits) * float(orbit.period)
+    check_range("simulation.duration", duration_s, gt=0)
+    if isinstance(saves, bool) or not isinstance(saves, (int, np.integer)) or saves < 2:
+        raise ValueError(f"simulation.saves = {saves!r}: must be an integer >= 2")
+    check_range("simulation.rtol", rtol, gt=0, lt=1)
+    check_range("simulation.atol", atol, gt=0)
+    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
+        raise ValueError(f"simulation.max_steps = {max_steps!r}: must be an integer >= 1")
+    if solver not in SOLVERS:
+        raise ValueError(f"simulation.solver = {solver!r}: must be one of {', '.join(SOLVERS)}")
+    return float(duration_s)
+
+
 def simulate(
     sat: Satellite,
     orbit: Orbit,
@@ -290,22 +320,10 @@ def simulate(
     the time reached and why.
     """
     ic = InitialConditions() if ic is None else ic
-    if duration_s is not None and orbits is not None:
-        raise ValueError("simulation: give either duration (s) or orbits, not both")
-    if duration_s is None:
-        orbits = 1.0 if orbits is None else orbits
-        check_range("simulation.orbits", orbits, gt=0)
-        duration_s = float(orbits) * float(orbit.period)
-    check_range("simulation.duration", duration_s, gt=0)
-    if not isinstance(saves, (int, np.integer)) or saves < 2:
-        raise ValueError(f"simulation.saves = {saves!r}: must be an integer >= 2")
-    check_range("simulation.rtol", rtol, gt=0, lt=1)
-    check_range("simulation.atol", atol, gt=0)
-    if not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-        raise ValueError(f"simulation.max_steps = {max_steps!r}: must be an integer >= 1")
-    if solver not in SOLVERS:
-        raise ValueError(f"simulation.solver = {solver!r}: must be one of {', '.join(SOLVERS)}")
-
+    duration_s = check_simulation_settings(
+        orbit, duration_s=duration_s, orbits=orbits, saves=saves, rtol=rtol, atol=atol,
+        solver=solver, max_steps=max_steps,
+    )
     ts = np.linspace(0.0, float(duration_s), int(saves))
     ys, result, num_steps = solve(
         sat, orbit, ic, ts, rtol=rtol, atol=atol, solver=solver, max_steps=int(max_steps),
@@ -349,6 +367,10 @@ def simulate(
         jacobi=np.asarray(jac),
         true_anomaly=ys[:, -1],
         num_steps=int(num_steps),
+        rtol=float(rtol),
+        atol=float(atol),
+        solver=solver,
+        max_steps=int(max_steps),
         satellite=sat,
         orbit=orbit,
         initial=ic,

@@ -16,6 +16,8 @@ import time
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 EXIT_OK, EXIT_INTEGRATION, EXIT_USAGE = 0, 1, 2
 
 
@@ -60,9 +62,15 @@ def _warn_lines(caught) -> None:
 
 
 def _simulate(args) -> int:
-    from . import config as _config, io, simulate
+    from . import config as _config
+    from . import io, simulate
 
     cfg = _config.load_config(args.config)
+    out = Path(args.out)
+    # Check the outputs' folders before a long run rather than fail after it.
+    for path in [out] + ([] if args.no_plot else [Path(args.plot)]):
+        if not path.parent.is_dir():
+            raise FileNotFoundError(f"output folder not found: {path.parent} (for {path})")
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     start = time.perf_counter()
     traj = simulate(
@@ -70,14 +78,14 @@ def _simulate(args) -> int:
     )
     wall = time.perf_counter() - start
     ds = traj.to_xarray()
-    out = Path(args.out)
     io.save_results(ds, out)
+    duration = float(traj.time[-1])
     lines = [
-        f"duration     {traj.time[-1]:.6g} s ({traj.time[-1] / float(cfg.orbit.period):.4g} orbits), "
-        f"{len(traj.time)} saves",
+        f"duration     {duration:.6g} s ({duration / float(cfg.orbit.period):.4g} orbits), "
+        + f"{len(traj.time)} saves",
         f"steps        {traj.num_steps} ({cfg.solver}, rtol {cfg.rtol:g}, atol {cfg.atol:g})",
-        f"max |pitch|  {abs(traj.pitch).max() * 180 / 3.141592653589793:.4g} deg",
-        f"max |tip deflection| {abs(traj.tip_deflection).max():.4g} m",
+        f"max |pitch|  {np.degrees(np.abs(traj.pitch).max()):.4g} deg",
+        f"max |tip deflection| {np.abs(traj.tip_deflection).max():.4g} m",
         f"wall time    {wall:.2f} s (compilation included)",
         f"results      {out}",
     ]
@@ -90,7 +98,8 @@ def _simulate(args) -> int:
 
 
 def _modes(args) -> int:
-    from . import config as _config, modes
+    from . import config as _config
+    from . import modes
 
     cfg = _config.load_config(args.config)
     with warnings.catch_warnings(record=True) as caught:
@@ -105,14 +114,16 @@ def _modes(args) -> int:
         print(json.dumps(result.as_dict()))
         return EXIT_OK
     n_rate = float(result.orbital_rate_rad_s)
-    print(f"orbital rate n = {n_rate:.6g} rad/s (period {2 * 3.141592653589793 / n_rate:.6g} s)")
+    print(f"orbital rate n = {n_rate:.6g} rad/s (period {2 * np.pi / n_rate:.6g} s)")
     print(f"{'#':>3}  {'rad/s':>12}  {'/ n':>10}  {'zeta':>10}  label")
     for i, (f, z, lab) in enumerate(
         zip(result.frequencies_rad_s, result.damping_ratios, result.labels), start=1
     ):
         print(f"{i:>3}  {f:12.6g}  {f / n_rate:10.5g}  {z:10.3g}  {lab}")
     tip = result.as_dict()["equilibrium_tip_deflection_m"]
-    print("equilibrium tip deflection of boom 1 (m, body axes): " + ", ".join(f"{x:.4g}" for x in tip))
+    print(
+        "equilibrium tip deflection of boom 1 (m, body axes): " + ", ".join(f"{x:.4g}" for x in tip)
+    )
     print("equilibrium: " + ("stable" if result.stable else "UNSTABLE"))
     return EXIT_OK
 

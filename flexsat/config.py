@@ -22,8 +22,8 @@ import numpy as np
 import tomli_w
 
 from ._orbit import Orbit
-from ._satellite import Booms, Hub, Satellite, check_range
-from ._simulate import SOLVERS, InitialConditions, initial_state
+from ._satellite import Booms, Hub, Satellite
+from ._simulate import InitialConditions, check_simulation_settings, initial_state
 
 DEFAULT_TOML = """\
 # flexsat configuration: a gravity-gradient satellite with two flexible booms.
@@ -121,7 +121,11 @@ def _is_number(v) -> bool:
 
 
 def _normalise(name: str, kind: str, v):
-    """The TOML value in canonical form (floats for numbers), or ValueError naming the field."""
+    """The TOML value in canonical form (floats for numbers), or ValueError naming the field.
+
+    Wrong TOML types are ``ValueError`` too (not ``TypeError``): to the user they are bad input
+    like any other, and the CLI reports them as such.
+    """
     if kind == "number":
         if not _is_number(v):
             raise ValueError(f"{name} = {v!r}: must be a number")
@@ -139,21 +143,23 @@ def _normalise(name: str, kind: str, v):
             raise ValueError(f"{name} = {v!r}: must be an integer >= {_INT_MIN[name]}")
         return v
     if not isinstance(v, str):
-        raise ValueError(f"{name} = {v!r}: must be a string")
+        raise ValueError(f"{name} = {v!r}: must be a string")  # noqa: TRY004
     return v
 
 
 def _merge(data: dict) -> dict[str, dict[str, Any]]:
     """Defaults overlaid with ``data``, after checking table and key names and TOML types."""
     if not isinstance(data, dict):
-        raise ValueError(f"config: expected a table of tables, got {type(data).__name__}")
+        got = type(data).__name__
+        raise ValueError(f"config: expected a table of tables, got {got}")  # noqa: TRY004
     for table, body in data.items():
         if table not in _SCHEMA:
             raise ValueError(
                 f"config: unknown table [{table}]; allowed tables: {', '.join(_SCHEMA)}"
             )
         if not isinstance(body, dict):
-            raise ValueError(f"config: {table} must be a table [{table}], got {body!r}")
+            msg = f"config: {table} must be a table [{table}], got {body!r}"
+            raise ValueError(msg)  # noqa: TRY004
         for key in body:
             if key not in _SCHEMA[table]:
                 raise ValueError(
@@ -172,7 +178,9 @@ def _merge(data: dict) -> dict[str, dict[str, Any]]:
                 )
             body.pop("orbits", None)
         body.update(given)
-        merged[table] = {k: _normalise(f"{table}.{k}", kinds[k], body[k]) for k in kinds if k in body}
+        merged[table] = {
+            k: _normalise(f"{table}.{k}", kinds[k], body[k]) for k in kinds if k in body
+        }
     return merged
 
 
@@ -214,16 +222,16 @@ class Config:
 
     def simulate_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of ``flexsat.simulate`` for these settings (config text included)."""
-        return dict(
-            duration_s=self.duration_s,
-            orbits=self.orbits,
-            saves=self.saves,
-            rtol=self.rtol,
-            atol=self.atol,
-            solver=self.solver,
-            max_steps=self.max_steps,
-            config_toml=self.to_toml(),
-        )
+        return {
+            "duration_s": self.duration_s,
+            "orbits": self.orbits,
+            "saves": self.saves,
+            "rtol": self.rtol,
+            "atol": self.atol,
+            "solver": self.solver,
+            "max_steps": self.max_steps,
+            "config_toml": self.to_toml(),
+        }
 
     def to_toml(self) -> str:
         """The full configuration (defaults filled in) as TOML text; parses back to this one."""
@@ -266,16 +274,10 @@ def parse_config(data: dict) -> Config:
     initial_state(satellite, orbit, initial)  # checks the lengths of modal_q, modal_qdot
 
     orbits, duration = sim.get("orbits"), sim.get("duration")
-    if orbits is not None:
-        check_range("simulation.orbits", orbits, gt=0)
-    if duration is not None:
-        check_range("simulation.duration", duration, gt=0)
-    check_range("simulation.rtol", sim["rtol"], gt=0, lt=1)
-    check_range("simulation.atol", sim["atol"], gt=0)
-    if sim["solver"] not in SOLVERS:
-        raise ValueError(
-            f"simulation.solver = {sim['solver']!r}: must be one of {', '.join(SOLVERS)}"
-        )
+    check_simulation_settings(
+        orbit, duration_s=duration, orbits=orbits, saves=sim["saves"], rtol=sim["rtol"],
+        atol=sim["atol"], solver=sim["solver"], max_steps=sim["max_steps"],
+    )
     return Config(
         satellite=satellite,
         orbit=orbit,

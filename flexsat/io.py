@@ -113,18 +113,16 @@ def trajectory_to_dataset(traj) -> xr.Dataset:
         from .config import config_from_models
 
         cfg = config_from_models(
-            traj.satellite, traj.orbit, traj.initial, duration=float(time[-1]), saves=len(time)
+            traj.satellite, traj.orbit, traj.initial, duration=float(time[-1]), saves=len(time),
+            rtol=traj.rtol, atol=traj.atol, solver=traj.solver, max_steps=traj.max_steps,
         )
-        config_toml = (
-            "# rebuilt from the Trajectory's models: solver settings were not recorded\n"
-            + cfg.to_toml()
-        )
+        config_toml = cfg.to_toml()
     attrs = {
         "title": "flexsat simulation results",
         "config_toml": config_toml,
         "flexsat_version": _version(),
         "orientation": traj.initial.orientation,
-        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "num_steps": int(traj.num_steps),
         "orbital_period_s": float(traj.orbit.period),
         "n_modes": n,

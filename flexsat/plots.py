@@ -54,7 +54,10 @@ def plot_trajectory(ds, path: str | Path) -> Path:
             ("out-of-plane", np.tile([0.0, 1.0, 0.0], (2, 1))),
         ]
     else:
-        directions = [("x1", np.tile([1.0, 0.0, 0.0], (2, 1))), ("x2", np.tile([0.0, 1.0, 0.0], (2, 1)))]
+        directions = [
+            ("x1", np.tile([1.0, 0.0, 0.0], (2, 1))),
+            ("x2", np.tile([0.0, 1.0, 0.0], (2, 1))),
+        ]
     scale, unit = (1e3, "mm") if np.nanmax(np.abs(defl), initial=0.0) < 1.0 else (1.0, "m")
     for label, dirs in directions:
         for b in range(defl.shape[1]):
@@ -78,7 +81,11 @@ def plot_trajectory(ds, path: str | Path) -> Path:
         ax_jac.set_title("drift of the Jacobi integral (conserved without damping)")
     else:
         ax_jac.text(
-            0.5, 0.5, "Jacobi integral not defined (elliptic orbit)", ha="center", va="center",
+            0.5,
+            0.5,
+            "Jacobi integral not defined (elliptic orbit)",
+            ha="center",
+            va="center",
             transform=ax_jac.transAxes,
         )
         ax_jac.set_yticks([])
@@ -106,7 +113,9 @@ def plot_modes(modes, path: str | Path) -> Path:
     ratio = freq / float(modes.orbital_rate_rad_s)
     fig, (ax,) = _new_figure(1, 1.0 + 0.4 * len(freq))
     y = np.arange(len(freq))
-    ax.barh(y, ratio, color=["tab:blue" if "bending" in lab else "tab:orange" for lab in modes.labels])
+    ax.barh(
+        y, ratio, color=["tab:blue" if "bending" in lab else "tab:orange" for lab in modes.labels]
+    )
     ax.set_yticks(y, [f"{i + 1}: {lab}" for i, lab in enumerate(modes.labels)], fontsize="small")
     ax.invert_yaxis()
     ax.set_xscale("log")

@@ -1,7 +1,8 @@
-"""The command line, in process (``main([...])``) and as a program (``python -m flexsat``, ``flexsat``).
+"""The command line, in process (``main([...])``) and as a program (``python -m flexsat``).
 
-One short simulation (0.05 orbits, 21 saves, n = 1) runs once per module, in a subprocess; the
-tests read its results file back. Each compile costs ~10 s, so the in-process runs are few.
+Also the ``flexsat`` console script. One short simulation (0.05 orbits, 21 saves, n = 1) runs
+once per module, in a subprocess; the tests read its results file back. Each compile costs ~10 s,
+so the in-process runs are few.
 """
 
 import json
@@ -50,7 +51,7 @@ VARIABLES = {
 def _run(*args, cwd=None, exe=None):
     cmd = [exe] if exe else [sys.executable, "-m", "flexsat"]
     return subprocess.run(
-        [*cmd, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600
+        [*cmd, *map(str, args)], check=False, capture_output=True, text=True, cwd=cwd, timeout=600
     )
 
 
@@ -74,7 +75,13 @@ def short_run(tmp_path_factory, short_config):
     """``python -m flexsat simulate short.toml`` with explicit outputs."""
     out = tmp_path_factory.mktemp("run")
     proc = _run(
-        "simulate", short_config, "--out", out / "r.nc", "--plot", out / "r.png", "--no-progress",
+        "simulate",
+        short_config,
+        "--out",
+        out / "r.nc",
+        "--plot",
+        out / "r.png",
+        "--no-progress",
         cwd=out,
     )
     return proc, out / "r.nc", out / "r.png"
@@ -119,8 +126,9 @@ def test_results_file(short_run, short_config):
         [ds[k].values[0] for k in ("pitch", "yaw", "roll")], [0.1, 0.02, 0.05], atol=1e-12
     )
     dcm = ds["dcm"].values
-    np.testing.assert_allclose(dcm @ dcm.transpose(0, 2, 1), np.broadcast_to(np.eye(3), dcm.shape),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        dcm @ dcm.transpose(0, 2, 1), np.broadcast_to(np.eye(3), dcm.shape), atol=1e-12
+    )
     np.testing.assert_allclose(np.linalg.norm(ds["quaternion"].values, axis=1), 1.0, atol=1e-8)
     undeformed = ds["boom_root"] + float(cfg.satellite.booms.length) * ds["boom_axis"]
     np.testing.assert_allclose(ds["tip_position"] - undeformed, ds["tip_deflection"], atol=1e-12)
@@ -144,8 +152,13 @@ def test_modes_json_in_process(short_config, tmp_path, capsys):
     assert main(["modes", str(short_config), "--json", "--plot", str(png)]) == 0
     captured = capsys.readouterr()
     result = json.loads(captured.out)  # exactly one JSON object
-    for key in ("frequencies_rad_s", "damping_ratios", "labels", "stable",
-                "equilibrium_tip_deflection_m"):
+    for key in (
+        "frequencies_rad_s",
+        "damping_ratios",
+        "labels",
+        "stable",
+        "equilibrium_tip_deflection_m",
+    ):
         assert key in result, key
     freq = result["frequencies_rad_s"]
     assert len(freq) == len(result["damping_ratios"]) == len(result["labels"]) == 3 + 4 * 1
@@ -244,6 +257,9 @@ def test_missing_files_in_process(tmp_path, capsys):
     assert "none.toml" in _one_error_line(capsys.readouterr().err)
     assert main(["plot", str(tmp_path / "none.nc")]) == 2
     assert "none.nc" in _one_error_line(capsys.readouterr().err)
+    # an output folder that does not exist is reported before the run
+    assert main(["simulate", "--out", str(tmp_path / "no" / "r.nc")]) == 2
+    assert "output folder not found" in _one_error_line(capsys.readouterr().err)
     garbage = tmp_path / "garbage.nc"
     garbage.write_text("not netCDF")
     assert main(["plot", str(garbage)]) == 2
@@ -255,3 +271,56 @@ def test_no_command(capsys):
     assert "usage" in capsys.readouterr().err
     assert main(["--version"]) == 0
     assert fs.__version__ in capsys.readouterr().out
+
+
+def test_dataset_without_config_text(tmp_path):
+    """A Trajectory from the library API (no config text): the dataset rebuilds one; an
+    elliptic orbit's NaN Jacobi integral survives the file and the plot."""
+    from helpers import default_like
+
+    from flexsat.io import save_results, trajectory_to_dataset
+    from flexsat.plots import plot_trajectory
+
+    sat = default_like(n_modes=1)
+    orbit = fs.Orbit(eccentricity=0.1)
+    ic = fs.InitialConditions(angles=[0.1, 0.0, 0.0], q=np.full(4, 1e-3), orientation="radial")
+    n_t = 5
+    time = np.linspace(0.0, 40.0, n_t)
+    tips = np.zeros((n_t, 2, 3))
+    traj = fs.Trajectory(
+        time=time,
+        quaternion=np.tile([1.0, 0, 0, 0], (n_t, 1)),
+        dcm=np.tile(np.eye(3), (n_t, 1, 1)),
+        pitch=np.zeros(n_t),
+        yaw=np.zeros(n_t),
+        roll=np.zeros(n_t),
+        omega=np.zeros((n_t, 3)),
+        modal_q=np.zeros((n_t, 4)),
+        modal_qdot=np.zeros((n_t, 4)),
+        tip_position=tips,
+        tip_deflection=tips,
+        jacobi=np.full(n_t, np.nan),
+        true_anomaly=np.zeros(n_t),
+        num_steps=7,
+        rtol=1e-7,
+        atol=1e-9,
+        solver="tsit5",
+        max_steps=1234,
+        satellite=sat,
+        orbit=orbit,
+        initial=ic,
+    )
+    ds = trajectory_to_dataset(traj)
+    cfg = parse_config(tomllib.loads(ds.attrs["config_toml"]))
+    assert cfg.duration_s == 40.0 and cfg.saves == n_t and cfg.orbits is None
+    assert (cfg.rtol, cfg.atol, cfg.solver, cfg.max_steps) == (1e-7, 1e-9, "tsit5", 1234)
+    assert cfg.orientation == "radial" and float(cfg.orbit.eccentricity) == 0.1
+    np.testing.assert_array_equal(cfg.initial.q, 1e-3)
+    assert ds.attrs["orientation"] == "radial" and ds.attrs["num_steps"] == 7
+    assert list(ds["modal_plane"].values) == ["in-plane", "out-of-plane"] * 2
+    path = tmp_path / "api.nc"
+    save_results(ds, path)
+    back = load_results(path)
+    xr.testing.assert_identical(back, ds)
+    assert np.all(np.isnan(back["jacobi"].values))
+    assert plot_trajectory(back, tmp_path / "api.png").read_bytes()[:4] == b"\x89PNG"

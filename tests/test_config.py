@@ -1,4 +1,4 @@
-"""TOML configuration: defaults, round trips, partial configs and one-line errors naming the field."""
+"""TOML configuration: defaults, round trips, partial configs, one-line errors naming the field."""
 
 import math
 import tomllib
@@ -22,7 +22,10 @@ BAD = {
     "hub mass string": (_with("hub", mass="100"), ["hub.mass", "number"]),
     "inertia length": (_with("hub", inertia=[1.0, 2.0]), ["hub.inertia", "3 entries"]),
     "inertia negative": (_with("hub", inertia=[1.0, -2.0, 2.0]), ["hub.inertia", "> 0"]),
-    "inertia triangle": (_with("hub", inertia=[1.0, 1.0, 5.0]), ["hub.inertia", "sum of the other"]),
+    "inertia triangle": (
+        _with("hub", inertia=[1.0, 1.0, 5.0]),
+        ["hub.inertia", "sum of the other"],
+    ),
     "inertia not numbers": (_with("hub", inertia=["a", 1, 2]), ["hub.inertia", "list of numbers"]),
     "boom mass zero": (_with("booms", mass=0.0), ["booms.mass", "> 0"]),
     "tip mass negative": (_with("booms", tip_mass=-1.0), ["booms.tip_mass", ">= 0"]),
@@ -43,7 +46,10 @@ BAD = {
         ["booms.log_decrement", "one entry per mode"],
     ),
     "decrement negative": (_with("booms", log_decrement=-0.1), ["booms.log_decrement", ">= 0"]),
-    "mode shape": (_with("booms", mode_shape="free_free"), ["booms.mode_shape", "clamped_free_tip"]),
+    "mode shape": (
+        _with("booms", mode_shape="free_free"),
+        ["booms.mode_shape", "clamped_free_tip"],
+    ),
     "mu": (_with("orbit", mu=0.0), ["orbit.mu", "> 0"]),
     "eccentricity one": (_with("orbit", eccentricity=1.0), ["orbit.eccentricity", "< 1"]),
     "eccentricity negative": (_with("orbit", eccentricity=-0.1), ["orbit.eccentricity", ">= 0"]),
@@ -51,12 +57,18 @@ BAD = {
         _with("orbit", semi_major_axis=7.0e6, eccentricity=0.2),
         ["orbit.semi_major_axis", "Earth's radius"],
     ),
-    "below the ground": (_with("orbit", semi_major_axis=6.0e6), ["orbit.semi_major_axis", "perigee"]),
+    "below the ground": (
+        _with("orbit", semi_major_axis=6.0e6),
+        ["orbit.semi_major_axis", "perigee"],
+    ),
     "orientation": (_with("attitude", orientation="sideways"), ["attitude.orientation", "radial"]),
     "angles length": (_with("attitude", angles=[0.1, 0.0]), ["attitude.angles", "3 entries"]),
     "rates length": (_with("attitude", rates=[0.0] * 4), ["attitude.rates", "3 entries"]),
     "modal_q length": (_with("attitude", modal_q=[0.0] * 3), ["attitude.modal_q", "4n = 8"]),
-    "modal_qdot length": (_with("attitude", modal_qdot=[0.0] * 9), ["attitude.modal_qdot", "4n = 8"]),
+    "modal_qdot length": (
+        _with("attitude", modal_qdot=[0.0] * 9),
+        ["attitude.modal_qdot", "4n = 8"],
+    ),
     "orbits and duration": (
         _with("simulation", orbits=1.0, duration=100.0),
         ["simulation.orbits", "simulation.duration"],
@@ -69,7 +81,10 @@ BAD = {
     "atol": (_with("simulation", atol=-1e-10), ["simulation.atol", "> 0"]),
     "solver": (_with("simulation", solver="euler"), ["simulation.solver", "dopri8"]),
     "max_steps": (_with("simulation", max_steps=0), ["simulation.max_steps", ">= 1"]),
-    "unknown table": ({"boom": {"length": 1.0}}, ["[boom]", "hub, booms, orbit, attitude, simulation"]),
+    "unknown table": (
+        {"boom": {"length": 1.0}},
+        ["[boom]", "hub, booms, orbit, attitude, simulation"],
+    ),
     "top-level key": ({"length": 1.0}, ["length", "allowed tables"]),
     "unknown key": (_with("booms", lenght=15.0), ["booms.lenght", "length, mass, tip_mass"]),
     "unknown key in simulation": (_with("simulation", steps=10), ["simulation.steps", "max_steps"]),
@@ -130,8 +145,12 @@ def test_default_round_trip():
 def test_full_round_trip(tmp_path):
     data = {
         "hub": {"mass": 80, "inertia": [9.0, 11.0, 7.5]},
-        "booms": {"modes": 3, "log_decrement": [0.01, 0.02, 0.05], "mount_angle": 0.2,
-                  "mode_shape": "polynomial"},
+        "booms": {
+            "modes": 3,
+            "log_decrement": [0.01, 0.02, 0.05],
+            "mount_angle": 0.2,
+            "mode_shape": "polynomial",
+        },
         "orbit": {"eccentricity": 0.01, "true_anomaly": 1.0},
         "attitude": {"orientation": "radial", "modal_q": [1e-3] * 12, "modal_qdot": [0.0] * 12},
         "simulation": {"duration": 1234.5, "saves": 11, "solver": "kvaerno5"},
@@ -145,7 +164,9 @@ def test_full_round_trip(tmp_path):
     _assert_same(again, cfg)
     assert again.initial.q.shape == (12,)
     # Rebuilding a config from the models gives the same configuration.
-    _assert_same(config_from_models(cfg.satellite, cfg.orbit, cfg.initial, **data["simulation"]), cfg)
+    _assert_same(
+        config_from_models(cfg.satellite, cfg.orbit, cfg.initial, **data["simulation"]), cfg
+    )
 
 
 def test_partial_configs():
@@ -171,7 +192,7 @@ def test_partial_configs():
 
 def test_load_config_file(tmp_path):
     path = tmp_path / "c.toml"
-    path.write_text('[booms]\nmodes = 1\n\n[orbit]\nsemi_major_axis = 7.0e6\n')
+    path.write_text("[booms]\nmodes = 1\n\n[orbit]\nsemi_major_axis = 7.0e6\n")
     cfg = load_config(path)
     assert cfg.satellite.n_modes == 1 and float(cfg.orbit.semi_major_axis) == 7.0e6
     assert load_config(str(path)).raw == cfg.raw
@@ -195,5 +216,7 @@ def test_invalid_toml(tmp_path):
 def test_bad_value_in_file(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text("[booms]\nbending_stiffness = -1.0\n")
-    with pytest.raises(ValueError, match=r"booms\.bending_stiffness = -1.0: must be finite and > 0"):
+    with pytest.raises(
+        ValueError, match=r"booms\.bending_stiffness = -1.0: must be finite and > 0"
+    ):
         load_config(path)
