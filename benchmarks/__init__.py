@@ -1,0 +1,1 @@
+"""flexsat benchmarks: run ``python -m benchmarks`` (``--quick`` for a short run)."""
