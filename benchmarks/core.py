@@ -23,13 +23,13 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
+import jax.numpy as jnp
+import numpy as np
 
-import flexsat as fs  # noqa: E402
-from flexsat.config import load_config  # noqa: E402
+import flexsat as fs
+from flexsat.config import load_config
 
-from ._common import machine, median_time, write  # noqa: E402
+from ._common import machine, median_time, write
 
 
 def _loop_eval_us(vf, y0, params, k=20000, repeats=5):
@@ -62,6 +62,8 @@ def main(argv=None) -> int:
     ys, result, steps = fs.solve(sat, orbit, ic, ts, rtol=rtol, atol=atol)
     ys.block_until_ready()
     first = time.perf_counter() - t0
+    if int(result) != 0:
+        raise RuntimeError(f"the benchmark trajectory failed: {result}")
     orbit_wall, orbit_all = median_time(
         lambda: fs.solve(sat, orbit, ic, ts, rtol=rtol, atol=atol)[0].block_until_ready(), repeats
     )
@@ -86,8 +88,10 @@ def main(argv=None) -> int:
     vmap_s, _ = median_time(
         lambda: [vf_vmap(0.0, batch, params) for _ in range(20)][-1].block_until_ready(), repeats
     )
-    print(f"force eval: {eval_us:.2f} us in-loop, {disp / n_calls * 1e6:.1f} us per Python call, "
-          f"{vmap_s / 20 * 1e6:.0f} us per vmapped batch of 1024")
+    print(
+        f"force eval: {eval_us:.2f} us in-loop, {disp / n_calls * 1e6:.1f} us per Python call, "
+        f"{vmap_s / 20 * 1e6:.0f} us per vmapped batch of 1024"
+    )
 
     # scipy solve_ivp on the jitted right-hand side (parameters closed over: the fastest call).
     from scipy.integrate import solve_ivp
@@ -97,8 +101,13 @@ def main(argv=None) -> int:
 
     def scipy_run():
         return solve_ivp(
-            lambda t, y: np.asarray(rhs(t, y)), (0.0, period), np.asarray(y0), method="DOP853",
-            rtol=rtol, atol=atol, t_eval=ts,
+            lambda t, y: np.asarray(rhs(t, y)),
+            (0.0, period),
+            np.asarray(y0),
+            method="DOP853",
+            rtol=rtol,
+            atol=atol,
+            t_eval=ts,
         )
 
     sc = scipy_run()
@@ -107,11 +116,15 @@ def main(argv=None) -> int:
     if sc.success:
         from flexsat._attitude import angles_from_dcm, dcm_from_quat
 
-        p_sc = np.array([float(angles_from_dcm(dcm_from_quat(jnp.asarray(y[:4])))[0]) for y in sc.y.T])
+        p_sc = np.array(
+            [float(angles_from_dcm(dcm_from_quat(jnp.asarray(y[:4])))[0]) for y in sc.y.T]
+        )
         p_fx = np.array([float(angles_from_dcm(dcm_from_quat(y[:4]))[0]) for y in ys])
         pitch_diff = float(np.max(np.abs(p_sc - p_fx)))
-    print(f"scipy DOP853: {scipy_wall:.3f} s/orbit ({sc.nfev} evaluations), "
-          f"max pitch difference {pitch_diff}")
+    print(
+        f"scipy DOP853: {scipy_wall:.3f} s/orbit ({sc.nfev} evaluations), "
+        f"max pitch difference {pitch_diff}"
+    )
 
     data = {
         "benchmark": "core",

@@ -5,61 +5,55 @@ masses, attitude fully coupled with boom bending, (4n+3) degrees of freedom. See
 the module docstrings for frames, units and equations.
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
-from ._attitude import (
-    ORIENTATIONS as ORIENTATIONS,
-    angles_from_dcm as angles_from_dcm,
-    dcm_from_angles as dcm_from_angles,
-    dcm_from_quat as dcm_from_quat,
-)
-from ._coefficients import (
-    Coefficients as Coefficients,
-    ModalIntegrals as ModalIntegrals,
-    cantilever_frequencies as cantilever_frequencies,
-    coefficients as coefficients,
-    damping_ratio as damping_ratio,
-    modal_integrals as modal_integrals,
-)
-from ._dynamics import (
-    NoTorque as NoTorque,
-    Params as Params,
-    State as State,
-    energies as energies,
-    forces as forces,
-    inertia_tensor as inertia_tensor,
-    jacobi_integral as jacobi_integral,
-    mass_matrix as mass_matrix,
-    solve_accelerations as solve_accelerations,
-    split_state as split_state,
-    tip_positions as tip_positions,
-    vector_field as vector_field,
-)
-from ._linear import (
-    Equilibrium as Equilibrium,
-    Modes as Modes,
-    equilibrium as equilibrium,
-    modes as modes,
-    state_matrix as state_matrix,
-)
-from ._modes import (
-    MODE_SHAPES as MODE_SHAPES,
-    beam_roots as beam_roots,
-    frequency_function as frequency_function,
-    mode_functions as mode_functions,
-)
-from ._orbit import EARTH_MU as EARTH_MU, EARTH_RADIUS as EARTH_RADIUS, Orbit as Orbit
-from ._satellite import Booms as Booms, Hub as Hub, Satellite as Satellite, boom_geometry as boom_geometry
-from ._simulate import (
-    SOLVERS as SOLVERS,
-    InitialConditions as InitialConditions,
-    IntegrationError as IntegrationError,
-    Trajectory as Trajectory,
-    initial_state as initial_state,
-    quat_from_angles as quat_from_angles,
-    simulate as simulate,
-    solve as solve,
-)
+from ._attitude import ORIENTATIONS as ORIENTATIONS
+from ._attitude import angles_from_dcm as angles_from_dcm
+from ._attitude import dcm_from_angles as dcm_from_angles
+from ._attitude import dcm_from_quat as dcm_from_quat
+from ._coefficients import Coefficients as Coefficients
+from ._coefficients import ModalIntegrals as ModalIntegrals
+from ._coefficients import cantilever_frequencies as cantilever_frequencies
+from ._coefficients import coefficients as coefficients
+from ._coefficients import damping_ratio as damping_ratio
+from ._coefficients import modal_integrals as modal_integrals
+from ._dynamics import NoTorque as NoTorque
+from ._dynamics import Params as Params
+from ._dynamics import State as State
+from ._dynamics import energies as energies
+from ._dynamics import forces as forces
+from ._dynamics import inertia_tensor as inertia_tensor
+from ._dynamics import jacobi_integral as jacobi_integral
+from ._dynamics import mass_matrix as mass_matrix
+from ._dynamics import solve_accelerations as solve_accelerations
+from ._dynamics import split_state as split_state
+from ._dynamics import tip_positions as tip_positions
+from ._dynamics import vector_field as vector_field
+from ._linear import Equilibrium as Equilibrium
+from ._linear import Modes as Modes
+from ._linear import equilibrium as equilibrium
+from ._linear import modes as modes
+from ._linear import state_matrix as state_matrix
+from ._modes import MODE_SHAPES as MODE_SHAPES
+from ._modes import beam_roots as beam_roots
+from ._modes import frequency_function as frequency_function
+from ._modes import mode_functions as mode_functions
+from ._orbit import EARTH_MU as EARTH_MU
+from ._orbit import EARTH_RADIUS as EARTH_RADIUS
+from ._orbit import Orbit as Orbit
+from ._satellite import Booms as Booms
+from ._satellite import Hub as Hub
+from ._satellite import Satellite as Satellite
+from ._satellite import boom_geometry as boom_geometry
+from ._simulate import SOLVERS as SOLVERS
+from ._simulate import InitialConditions as InitialConditions
+from ._simulate import IntegrationError as IntegrationError
+from ._simulate import Trajectory as Trajectory
+from ._simulate import initial_state as initial_state
+from ._simulate import quat_from_angles as quat_from_angles
+from ._simulate import simulate as simulate
+from ._simulate import solve as solve
 
 try:
     __version__ = _version("flexsat")

@@ -65,8 +65,11 @@ def modal_integrals(mode_shape: str, n: int, mass_ratio, n_quad: int = 64) -> Mo
     """Compute the (2.10) and (2.25) integrals by ``n_quad``-point Gauss-Legendre quadrature."""
     s, w = gauss_legendre(n_quad)
     s, w = jnp.asarray(s), jnp.asarray(w)
-    phi, d1, d2, _ = mode_functions(mode_shape, n, mass_ratio, s, n_quad)
-    tip, *_ = mode_functions(mode_shape, n, mass_ratio, jnp.ones((1,)), n_quad)
+    phi, d1, d2, _ = mode_functions(
+        mode_shape, n, mass_ratio, jnp.concatenate([s, jnp.ones((1,))]), n_quad
+    )
+    tip = phi[:, -1:]
+    phi, d1, d2 = phi[:, :-1], d1[:, :-1], d2[:, :-1]
     pp = jnp.einsum("am,bm,m->abm", d1, d1, w)  # phi_a' phi_b' w at the nodes
     return ModalIntegrals(
         n_a=phi @ w,
@@ -229,9 +232,7 @@ def coefficients(sat: Satellite, n_quad: int = 64) -> Coefficients:
 
     g0 = jnp.cross(r1, dirs).T  # (3, N): int (r - c0) x U_l dm
     g1 = (
-        jnp.cross(r2, ek)
-        + aa[..., None] * jnp.cross(dd, dl)
-        - jnp.cross(a1k, a1l) / total_mass
+        jnp.cross(r2, ek) + aa[..., None] * jnp.cross(dd, dl) - jnp.cross(a1k, a1l) / total_mass
     )  # (N_k, N_l, 3)
     g1 = jnp.transpose(g1, (0, 2, 1))  # (N_k, 3, N_l)
 
@@ -268,10 +269,17 @@ def coefficients(sat: Satellite, n_quad: int = 64) -> Coefficients:
         boom_frequencies=omega_boom,
         zeta=zeta,
         lin_rows=jnp.concatenate(
-            [theta1.transpose(1, 2, 0).reshape(9, big_n), g1.transpose(1, 2, 0).reshape(3 * big_n, big_n), g0]
+            [
+                theta1.transpose(1, 2, 0).reshape(9, big_n),
+                g1.transpose(1, 2, 0).reshape(3 * big_n, big_n),
+                g0,
+            ]
         ),
         quad_rows=jnp.concatenate(
-            [theta2.transpose(2, 3, 0, 1).reshape(9, big_n**2), g1.transpose(1, 0, 2).reshape(3, big_n**2)]
+            [
+                theta2.transpose(2, 3, 0, 1).reshape(9, big_n**2),
+                g1.transpose(1, 0, 2).reshape(3, big_n**2),
+            ]
         ),
         fq_matrix=jnp.concatenate(
             [

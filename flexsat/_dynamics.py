@@ -113,7 +113,8 @@ def forces(c: Coefficients, w, q, qd, k, mu_r3, torque):
     # Constant matrices times state monomials: three matrix products in all (GEMMs under vmap).
     lin = c.lin_rows @ jnp.stack([q, qd], axis=1)  # (9 + 3N + 3, 2)
     quad = c.quad_rows @ jnp.stack(
-        [jnp.outer(q, q).reshape(-1), jnp.outer(q, qd).reshape(-1), jnp.outer(qd, qd).reshape(-1)], axis=1
+        [jnp.outer(q, q).reshape(-1), jnp.outer(q, qd).reshape(-1), jnp.outer(qd, qd).reshape(-1)],
+        axis=1,
     )  # (12, 3)
     th = (c.theta0.reshape(9) + lin[:9, 0] + quad[:9, 0]).reshape(3, 3)
     thdot = (lin[:9, 1] + 2.0 * quad[:9, 1]).reshape(3, 3)  # sum_k dTheta/dq_k q'_k
@@ -126,7 +127,9 @@ def forces(c: Coefficients, w, q, qd, k, mu_r3, torque):
     # dT/dq - dV_g/dq through Theta is W : dTheta/dq_k, W = w w^T / 2 - (mu/2r^3)(3 k k^T - E);
     # the q'-terms combine into the gyroscopic matrix (dG/dq_k q').w - G'^T w.
     wmat = (0.5 * jnp.outer(w, w) - 0.5 * mu_r3 * (3.0 * jnp.outer(k, k) - jnp.eye(3))).reshape(9)
-    feats = jnp.concatenate([wmat, jnp.outer(q, wmat).reshape(-1), jnp.outer(w, qd).reshape(-1), q, qd])
+    feats = jnp.concatenate(
+        [wmat, jnp.outer(q, wmat).reshape(-1), jnp.outer(w, qd).reshape(-1), q, qd]
+    )
     f_q = c.fq_matrix @ feats
     return f_w, f_q, th, g
 
@@ -165,7 +168,9 @@ def vector_field(t, y, params: Params):
     torque = params.torque_law(t, s, dcm, c)
     f_w, f_q, th, g = forces(c, s.omega, s.q, s.qdot, k, mu_r3, torque)
     wdot, qdd = solve_accelerations(c, f_w, f_q, th, g)
-    return jnp.concatenate([quat_rate(s.quaternion, w_rel), wdot, s.qdot, qdd, jnp.atleast_1d(nudot)])
+    return jnp.concatenate(
+        [quat_rate(s.quaternion, w_rel), wdot, s.qdot, qdd, jnp.atleast_1d(nudot)]
+    )
 
 
 def energies(c: Coefficients, orbit: Orbit, y):
@@ -199,9 +204,13 @@ def tip_positions(c: Coefficients, q):
     qb = q.reshape(2, 2, n)  # boom, plane, mode
     inp = qb[:, 0] @ c.phi_tip
     out = qb[:, 1] @ c.phi_tip
-    shorten = 0.5 / c.length * (
-        jnp.einsum("ba,ac,bc->b", qb[:, 0], c.l_ab, qb[:, 0])
-        + jnp.einsum("ba,ac,bc->b", qb[:, 1], c.l_ab, qb[:, 1])
+    shorten = (
+        0.5
+        / c.length
+        * (
+            jnp.einsum("ba,ac,bc->b", qb[:, 0], c.l_ab, qb[:, 0])
+            + jnp.einsum("ba,ac,bc->b", qb[:, 1], c.l_ab, qb[:, 1])
+        )
     )
     x2 = jnp.array([0.0, 1.0, 0.0])
     undeformed = c.roots + c.length * c.axes

@@ -185,7 +185,9 @@ class Modes(eqx.Module):
             "stable": bool(self.stable),
             "max_real_part_rad_s": float(self.max_real_part),
             "orbital_rate_rad_s": float(self.orbital_rate_rad_s),
-            "equilibrium_tip_deflection_m": [float(x) for x in np.asarray(self.equilibrium.tip_deflection[0])],
+            "equilibrium_tip_deflection_m": [
+                float(x) for x in np.asarray(self.equilibrium.tip_deflection[0])
+            ],
             "equilibrium_modal_q_m": [float(x) for x in np.asarray(self.equilibrium.q)],
             "eigenvalues_real": [float(x) for x in np.real(self.eigenvalues)],
             "eigenvalues_imag": [float(x) for x in np.imag(self.eigenvalues)],

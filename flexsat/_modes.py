@@ -157,11 +157,13 @@ def mode_functions(mode_shape: str, n: int, mass_ratio, s, n_quad: int = 64):
         raise ValueError(f"mode_shape must be one of {MODE_SHAPES}, got {mode_shape!r}")
     lam = beam_roots(n, mu)
     xq, wq = gauss_legendre(n_quad)
-    phi_q, *_ = _beam_shape_raw(lam, jnp.asarray(xq))
-    phi_1, *_ = _beam_shape_raw(lam, jnp.ones((1,)))
-    gen_mass = phi_q**2 @ jnp.asarray(wq) + mu * phi_1[:, 0] ** 2
+    m = s.shape[0]
+    # One evaluation at the requested points, the normalisation nodes and the tip.
+    raw = _beam_shape_raw(lam, jnp.concatenate([s, jnp.asarray(xq), jnp.ones((1,))]))
+    phi_q, phi_1 = raw[0][:, m:-1], raw[0][:, -1]
+    gen_mass = phi_q**2 @ jnp.asarray(wq) + mu * phi_1**2
     scale = jnp.sqrt((1.0 + mu) / gen_mass)[:, None]
-    return tuple(scale * f for f in _beam_shape_raw(lam, s))
+    return tuple(scale * f[:, :m] for f in raw)
 
 
 def mode_roots(mode_shape: str, n: int, mass_ratio):

@@ -77,11 +77,17 @@ class Hub(eqx.Module):
     def __check_init__(self):
         check_range("hub.mass", self.mass, gt=0)
         if np.shape(self.inertia) != (3,):
-            raise ValueError(f"hub.inertia must have 3 entries [J1, J2, J3], got shape {np.shape(self.inertia)}")
+            raise ValueError(
+                f"hub.inertia must have 3 entries [J1, J2, J3], got shape {np.shape(self.inertia)}"
+            )
         check_range("hub.inertia", self.inertia, gt=0)
         j = _concrete(self.inertia)
-        if j is not None and any(j[i] > j[(i + 1) % 3] + j[(i + 2) % 3] * (1 + 1e-12) for i in range(3)):
-            raise ValueError(f"hub.inertia = {j.tolist()}: each moment must be <= the sum of the other two")
+        if j is not None and any(
+            j[i] > j[(i + 1) % 3] + j[(i + 2) % 3] * (1 + 1e-12) for i in range(3)
+        ):
+            raise ValueError(
+                f"hub.inertia = {j.tolist()}: each moment must be <= the sum of the other two"
+            )
 
 
 class Booms(eqx.Module):
@@ -119,15 +125,23 @@ class Booms(eqx.Module):
         check_range("booms.bending_stiffness", self.bending_stiffness, gt=0)
         check_range("booms.mount_angle", self.mount_angle, gt=-np.pi / 2, le=np.pi / 2)
         if np.shape(self.root_offset) != (2,):
-            raise ValueError(f"booms.root_offset must be [R2, R1], got shape {np.shape(self.root_offset)}")
+            raise ValueError(
+                f"booms.root_offset must be [R2, R1], got shape {np.shape(self.root_offset)}"
+            )
         ro = _concrete(self.root_offset)
         if ro is not None:
             check_range("booms.root_offset[R2]", ro[0])
             check_range("booms.root_offset[R1]", ro[1], ge=0)
-        if not isinstance(self.n_modes, (int, np.integer)) or isinstance(self.n_modes, bool) or self.n_modes < 1:
+        if (
+            not isinstance(self.n_modes, (int, np.integer))
+            or isinstance(self.n_modes, bool)
+            or self.n_modes < 1
+        ):
             raise ValueError(f"booms.modes = {self.n_modes!r}: must be an integer >= 1")
         if self.mode_shape not in MODE_SHAPES:
-            raise ValueError(f"booms.mode_shape = {self.mode_shape!r}: must be one of {', '.join(MODE_SHAPES)}")
+            raise ValueError(
+                f"booms.mode_shape = {self.mode_shape!r}: must be one of {', '.join(MODE_SHAPES)}"
+            )
         if np.ndim(self.log_decrement) not in (0, 1) or (
             np.ndim(self.log_decrement) == 1 and np.shape(self.log_decrement)[0] != self.n_modes
         ):

@@ -78,7 +78,9 @@ def _axis_quat(axis: int, angle):
 
 def quat_from_angles(pitch, yaw, roll, orientation: str = "along_track"):
     """The state quaternion of given pitch/yaw/roll (differentiable; matches ``dcm_from_angles``)."""
-    qstar = quat_multiply(quat_multiply(_axis_quat(1, pitch), _axis_quat(2, yaw)), _axis_quat(0, roll))
+    qstar = quat_multiply(
+        quat_multiply(_axis_quat(1, pitch), _axis_quat(2, yaw)), _axis_quat(0, roll)
+    )
     qnom = jnp.asarray(quat_from_dcm(nominal_dcm(orientation)))
     return quat_multiply(qstar, qnom)
 
@@ -261,8 +263,15 @@ def _failure_reason(result, coeffs, y_last, max_steps):
 
 
 def check_simulation_settings(
-    orbit: Orbit, *, duration_s=None, orbits=None, saves=1001, rtol=1e-8, atol=1e-10,
-    solver="dopri8", max_steps=500_000,
+    orbit: Orbit,
+    *,
+    duration_s=None,
+    orbits=None,
+    saves=1001,
+    rtol=1e-8,
+    atol=1e-10,
+    solver="dopri8",
+    max_steps=500_000,
 ) -> float:
     """Check the ``[simulation]`` settings; return the run length in seconds (default one orbit).
 
@@ -321,13 +330,27 @@ def simulate(
     """
     ic = InitialConditions() if ic is None else ic
     duration_s = check_simulation_settings(
-        orbit, duration_s=duration_s, orbits=orbits, saves=saves, rtol=rtol, atol=atol,
-        solver=solver, max_steps=max_steps,
+        orbit,
+        duration_s=duration_s,
+        orbits=orbits,
+        saves=saves,
+        rtol=rtol,
+        atol=atol,
+        solver=solver,
+        max_steps=max_steps,
     )
     ts = np.linspace(0.0, float(duration_s), int(saves))
     ys, result, num_steps = solve(
-        sat, orbit, ic, ts, rtol=rtol, atol=atol, solver=solver, max_steps=int(max_steps),
-        torque_law=torque_law, progress=progress,
+        sat,
+        orbit,
+        ic,
+        ts,
+        rtol=rtol,
+        atol=atol,
+        solver=solver,
+        max_steps=int(max_steps),
+        torque_law=torque_law,
+        progress=progress,
     )
     ys = np.asarray(ys)
     coeffs = coefficients(sat)
@@ -376,4 +399,3 @@ def simulate(
         initial=ic,
         config_toml=config_toml,
     )
-

@@ -275,8 +275,14 @@ def parse_config(data: dict) -> Config:
 
     orbits, duration = sim.get("orbits"), sim.get("duration")
     check_simulation_settings(
-        orbit, duration_s=duration, orbits=orbits, saves=sim["saves"], rtol=sim["rtol"],
-        atol=sim["atol"], solver=sim["solver"], max_steps=sim["max_steps"],
+        orbit,
+        duration_s=duration,
+        orbits=orbits,
+        saves=sim["saves"],
+        rtol=sim["rtol"],
+        atol=sim["atol"],
+        solver=sim["solver"],
+        max_steps=sim["max_steps"],
     )
     return Config(
         satellite=satellite,

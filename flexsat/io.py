@@ -113,8 +113,15 @@ def trajectory_to_dataset(traj) -> xr.Dataset:
         from .config import config_from_models
 
         cfg = config_from_models(
-            traj.satellite, traj.orbit, traj.initial, duration=float(time[-1]), saves=len(time),
-            rtol=traj.rtol, atol=traj.atol, solver=traj.solver, max_steps=traj.max_steps,
+            traj.satellite,
+            traj.orbit,
+            traj.initial,
+            duration=float(time[-1]),
+            saves=len(time),
+            rtol=traj.rtol,
+            atol=traj.atol,
+            solver=traj.solver,
+            max_steps=traj.max_steps,
         )
         config_toml = cfg.to_toml()
     attrs = {
