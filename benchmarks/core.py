@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import time
 
+import diffrax
 import jax
 
 jax.config.update("jax_enable_x64", True)
@@ -62,7 +63,7 @@ def main(argv=None) -> int:
     ys, result, steps = fs.solve(sat, orbit, ic, ts, rtol=rtol, atol=atol)
     ys.block_until_ready()
     first = time.perf_counter() - t0
-    if int(result) != 0:
+    if result != diffrax.RESULTS.successful:
         raise RuntimeError(f"the benchmark trajectory failed: {result}")
     orbit_wall, orbit_all = median_time(
         lambda: fs.solve(sat, orbit, ic, ts, rtol=rtol, atol=atol)[0].block_until_ready(), repeats
