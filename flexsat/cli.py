@@ -1,4 +1,4 @@
-"""The ``flexsat`` command line: simulate, modes, plot, config.
+"""The ``flexsat`` command line: simulate, modes, plot, config, montecarlo, report.
 
 Every subcommand takes an optional TOML configuration (``flexsat.config``; none = the built-in
 default satellite). Bad input (``ValueError``, a missing file) prints one line
@@ -53,7 +53,38 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("config", help="print a configuration")
     p.add_argument("config", nargs="?", help="TOML configuration to check and print in full")
     p.add_argument("--default", action="store_true", help="print the built-in default (commented)")
+    _add_montecarlo_parsers(sub)
     return parser
+
+
+def _add_montecarlo_parsers(sub) -> None:
+    p = sub.add_parser(
+        "montecarlo", help="run (or resume) a Monte Carlo dispersion study into a Zarr store"
+    )
+    p.add_argument("config", help="TOML configuration with a [montecarlo] table")
+    p.add_argument("--out", required=True, help="results store (a Zarr directory)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://HOST:8786)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="run on a local pool of this many worker processes (default: in this process)",
+    )
+    p.add_argument("--samples", type=int, default=None, help="override montecarlo.samples")
+    p.add_argument("--chunk-size", type=int, default=None, help="override montecarlo.chunk_size")
+    p.add_argument("--overwrite", action="store_true", help="discard an existing store first")
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="show a progress bar (default: when stderr is a terminal)",
+    )
+
+    p = sub.add_parser("report", help="percentiles, capture probability and plots of a store")
+    p.add_argument("store", help="store written by `flexsat montecarlo`")
+    p.add_argument("--plot", default=None, help="figure file (default: STORE.png beside it)")
+    p.add_argument("--no-plot", action="store_true", help="do not write the figure")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def _warn_lines(caught) -> None:
@@ -148,7 +179,66 @@ def _config_cmd(args) -> int:
     return EXIT_OK
 
 
+def _montecarlo(args) -> int:
+    import dataclasses
+    import tomllib
+
+    from . import config as _config
+    from ._montecarlo import monte_carlo
+
+    cfg = _config.load_config(args.config)
+    if cfg.montecarlo is None:
+        raise ValueError(f"{args.config}: a Monte Carlo run needs a [montecarlo] table")
+    if args.workers is not None and args.scheduler is not None:
+        raise ValueError("give --workers or --scheduler, not both")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers = {args.workers}: must be an integer >= 1")
+    overrides = {"samples": args.samples, "chunk_size": args.chunk_size}
+    overrides = {k: v for k, v in overrides.items() if v is not None}
+    if overrides:
+        raw = tomllib.loads(cfg.to_toml())
+        raw["montecarlo"] = dataclasses.replace(cfg.montecarlo, **overrides).to_table()
+        cfg = _config.parse_config(raw)
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    start = time.perf_counter()
+    ds = monte_carlo(
+        cfg,
+        args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        progress=progress,
+        overwrite=args.overwrite,
+    )
+    wall = time.perf_counter() - start
+    result = ds["result"].values
+    print(
+        f"samples      {int((result >= 0).sum())} of {ds.attrs['samples']} done, "
+        f"{int((result > 0).sum())} failed\n"
+        f"wall time    {wall:.2f} s (this invocation, compilation included)\n"
+        f"results      {args.out}  (next: flexsat report {args.out})"
+    )
+    return EXIT_OK
+
+
+def _report(args) -> int:
+    from ._montecarlo import open_monte_carlo
+    from ._report import plot_report, report_text, summarize
+
+    ds = open_monte_carlo(args.store).load()
+    if args.json:
+        print(json.dumps(summarize(ds)))
+    else:
+        print(report_text(ds))
+    if not args.no_plot:
+        out = Path(args.plot) if args.plot else Path(str(Path(args.store)).rstrip("/") + ".png")
+        path = plot_report(ds, out)
+        if not args.json:
+            print(f"plot         {path}")
+    return EXIT_OK
+
+
 _COMMANDS = {"simulate": _simulate, "modes": _modes, "plot": _plot, "config": _config_cmd}
+_COMMANDS.update({"montecarlo": _montecarlo, "report": _report})
 
 
 def _one_line(err: BaseException) -> str:

@@ -22,6 +22,7 @@ import numpy as np
 import tomli_w
 
 from ._orbit import Orbit
+from ._sampling import MonteCarloSettings, parse_montecarlo
 from ._satellite import Booms, Hub, Satellite
 from ._simulate import InitialConditions, check_simulation_settings, initial_state
 
@@ -195,6 +196,8 @@ class Config:
     - `saves`, `rtol`, `atol`, `solver`, `max_steps`: solver settings (see ``flexsat.simulate``).
     - `raw`: the full configuration as a dict of tables, defaults filled in (what ``to_toml``
       writes).
+    - `montecarlo`: the ``[montecarlo]`` settings (``flexsat.MonteCarloSettings``), or ``None``
+      when the file has no such table.
     """
 
     satellite: Satellite
@@ -208,6 +211,7 @@ class Config:
     solver: str
     max_steps: int
     raw: dict
+    montecarlo: MonteCarloSettings | None = None
 
     @property
     def orientation(self) -> str:
@@ -245,7 +249,14 @@ def parse_config(data: dict) -> Config:
     **Raises:** ``ValueError`` (one line, naming the field, e.g. ``booms.length``) for unknown
     tables or keys, values of the wrong type, length or range.
     """
+    montecarlo = None
+    if isinstance(data, dict) and "montecarlo" in data:
+        # The optional [montecarlo] table is parsed on its own (flexsat._sampling).
+        data = dict(data)
+        montecarlo = parse_montecarlo(data.pop("montecarlo"))
     raw = _merge(data)
+    if montecarlo is not None:
+        raw["montecarlo"] = montecarlo.to_table()
     hub, bm, orb, att, sim = (raw[t] for t in ("hub", "booms", "orbit", "attitude", "simulation"))
     # Ranges, lengths and names are checked by the models' __check_init__, whose messages use the
     # TOML names; only the settings that have no model are checked here.
@@ -296,6 +307,7 @@ def parse_config(data: dict) -> Config:
         solver=sim["solver"],
         max_steps=sim["max_steps"],
         raw=raw,
+        montecarlo=montecarlo,
     )
 
 
