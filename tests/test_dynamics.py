@@ -18,9 +18,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.linalg
+from helpers import rel_err
 
 import flexsat as fs
-from helpers import rel_err
 
 N_OUT, N_IN = 48, 40  # reference quadrature (the model uses 64-point single integrals)
 X2 = np.array([0.0, 1.0, 0.0])
@@ -92,9 +92,9 @@ class Reference(eqx.Module):
         # Elastic: K = EJ / L^3 int phi'' phi'' by the outer rule.
         d2 = modes(so)[2]
         self.kb = self.EJ / L**3 * (d2 * wo) @ d2.T
-        self.mass_boom = self.m1 * (self.phi[:, :-1] * wo) @ self.phi[:, :-1].T + self.m2 * np.outer(
-            self.phi[:, -1], self.phi[:, -1]
-        )
+        self.mass_boom = self.m1 * (self.phi[:, :-1] * wo) @ self.phi[
+            :, :-1
+        ].T + self.m2 * np.outer(self.phi[:, -1], self.phi[:, -1])
         self.total_mass = self.m0 + 2 * (self.m1 + self.m2)
         # D from its definition: 2 zeta omega in each boom's mass-normalised clamped modes.
         delta = np.broadcast_to(np.asarray(b.log_decrement, float), (n,))
@@ -141,7 +141,9 @@ class Reference(eqx.Module):
         pos, m = self.points(q)
         rho = pos - m @ pos / self.total_mass
         r2 = jnp.sum(rho * rho, -1)
-        return jnp.diag(self.J) + jnp.einsum("p,pij->ij", m, r2[:, None, None] * jnp.eye(3) - rho[:, :, None] * rho[:, None, :])
+        return jnp.diag(self.J) + jnp.einsum(
+            "p,pij->ij", m, r2[:, None, None] * jnp.eye(3) - rho[:, :, None] * rho[:, None, :]
+        )
 
     def gravity_exact(self, k, q, mu_r3):
         th = self.inertia_exact(q)
@@ -192,7 +194,14 @@ class Reference(eqx.Module):
         return f_w, f_q
 
 
-def make_sat(n, mode_shape="clamped_free_tip", mount_angle=0.0, root_offset=(0.0, 0.4), log_decrement=0.0, tip_mass=1.0):
+def make_sat(
+    n,
+    mode_shape="clamped_free_tip",
+    mount_angle=0.0,
+    root_offset=(0.0, 0.4),
+    log_decrement=0.0,
+    tip_mass=1.0,
+):
     # O(1) parameters so that every term of the equations has a comparable size and a wrong
     # coefficient anywhere shows up far above roundoff.
     hub = fs.Hub(6.0, [2.0, 2.5, 1.5])
@@ -211,14 +220,31 @@ def make_sat(n, mode_shape="clamped_free_tip", mount_angle=0.0, root_offset=(0.0
 
 
 CASES = {
-    "dumbbell_n1": dict(n=1),
-    "swept_n3_damped": dict(n=3, mount_angle=0.4, root_offset=(0.3, 0.5), log_decrement=0.3),
-    "polynomial_swept_n3": dict(n=3, mode_shape="polynomial", mount_angle=-0.3, root_offset=(-0.2, 0.6), log_decrement=[0.1, 0.2, 0.4]),
-    "clamped_free_n2_no_tip": dict(n=2, mode_shape="clamped_free", mount_angle=0.4, root_offset=(0.25, 0.3), tip_mass=0.0),
+    "dumbbell_n1": {"n": 1},
+    "swept_n3_damped": {
+        "n": 3,
+        "mount_angle": 0.4,
+        "root_offset": (0.3, 0.5),
+        "log_decrement": 0.3,
+    },
+    "polynomial_swept_n3": {
+        "n": 3,
+        "mode_shape": "polynomial",
+        "mount_angle": -0.3,
+        "root_offset": (-0.2, 0.6),
+        "log_decrement": [0.1, 0.2, 0.4],
+    },
+    "clamped_free_n2_no_tip": {
+        "n": 2,
+        "mode_shape": "clamped_free",
+        "mount_angle": 0.4,
+        "root_offset": (0.25, 0.3),
+        "tip_mass": 0.0,
+    },
 }
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _case(name):
     kw = dict(CASES[name])
     sat = make_sat(**kw)
@@ -233,7 +259,7 @@ def _case(name):
     return sat, fs.coefficients(sat), ref, ref_mass, ref_forces
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _ref_inertia(name):
     return eqx.filter_jit(_case(name)[2].inertia2)
 
@@ -269,7 +295,7 @@ RTOL = 1e-10
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_mass_matrix_matches_reference(name, getkey):
-    sat, coeffs, ref, ref_mass, _ = _case(name)
+    sat, coeffs, _ref, ref_mass, _ = _case(name)
     big_n = sat.n_coordinates
     m0_ref = np.asarray(ref_mass(jnp.zeros(big_n)))
     m0 = np.asarray(mass_matrix(coeffs, jnp.zeros(big_n)))
@@ -288,7 +314,7 @@ def test_mass_matrix_matches_reference(name, getkey):
 
 @pytest.mark.parametrize("name", ["dumbbell_n1", "swept_n3_damped", "polynomial_swept_n3"])
 def test_forces_match_reference(name, getkey):
-    sat, coeffs, ref, _, ref_forces = _case(name)
+    sat, coeffs, _ref, _, ref_forces = _case(name)
     big_n = sat.n_coordinates
     for _ in range(3):
         w, q, qd, k, torque = _random_state(getkey(), big_n)
@@ -320,7 +346,7 @@ def test_forces_match_reference(name, getkey):
 @pytest.mark.parametrize("orientation", ["along_track", "radial"])
 @pytest.mark.parametrize("name", ["swept_n3_damped", "polynomial_swept_n3"])
 def test_vector_field_matches_reference(name, orientation, getkey):
-    sat, coeffs, ref, ref_mass, ref_forces = _case(name)
+    sat, coeffs, _ref, ref_mass, ref_forces = _case(name)
     big_n = sat.n_coordinates
     orbit = fs.Orbit(mu=0.6 * 1.2e7**3, semi_major_axis=1.2e7, eccentricity=0.3, true_anomaly=0.0)
     params = fs.Params(coeffs, orbit, fs.NoTorque())
@@ -348,7 +374,9 @@ def test_vector_field_matches_reference(name, orientation, getkey):
         # Attitude kinematics: C' = -[w_rel x] C with w_rel = w - nu' C z2.
         w_rel = np.asarray(w) - nudot * dcm[:, 1]
         cdot = jax.jvp(fs.dcm_from_quat, (quat,), (jnp.asarray(dy[:4]),))[1]
-        wx = np.array([[0, -w_rel[2], w_rel[1]], [w_rel[2], 0, -w_rel[0]], [-w_rel[1], w_rel[0], 0]])
+        wx = np.array(
+            [[0, -w_rel[2], w_rel[1]], [w_rel[2], 0, -w_rel[0]], [-w_rel[1], w_rel[0], 0]]
+        )
         np.testing.assert_allclose(np.asarray(cdot), -wx @ dcm, atol=1e-12)
         np.testing.assert_allclose(np.asarray(fs.dcm_from_quat(quat)), dcm, atol=1e-14)
 
@@ -370,7 +398,9 @@ def test_damping_matrix_definition():
     # No coupling between booms or planes.
     mask = np.kron(np.eye(4), np.ones((n, n)))
     assert np.all(d[mask == 0] == 0)
-    np.testing.assert_allclose(np.asarray(coeffs.k), np.kron(np.eye(4), ref.kb), rtol=1e-11, atol=1e-11 * ref.kb.max())
+    np.testing.assert_allclose(
+        np.asarray(coeffs.k), np.kron(np.eye(4), ref.kb), rtol=1e-11, atol=1e-11 * ref.kb.max()
+    )
     # The boom frequencies reported are those clamped-mode frequencies.
     np.testing.assert_allclose(np.asarray(coeffs.boom_frequencies), np.sqrt(w2), rtol=1e-10)
 
@@ -407,15 +437,22 @@ def test_gravity_torque_undeformed_closed_form(name, orientation, getkey):
     for b in range(2):
         pts.append(ref.r0[b] + L * ref.e[b])
         masses.append(m2)
-    c = (sum(m * p for m, p in zip(masses, pts)) + m1 * sum(ref.r0[b] + 0.5 * L * ref.e[b] for b in range(2))) / ref.total_mass
+    c = (
+        sum(m * p for m, p in zip(masses, pts))
+        + m1 * sum(ref.r0[b] + 0.5 * L * ref.e[b] for b in range(2))
+    ) / ref.total_mass
     inertia = np.diag(ref.J) + ref.m0 * (c @ c * np.eye(3) - np.outer(c, c))
     for b in range(2):
         tip = ref.r0[b] + L * ref.e[b] - c
         inertia += m2 * (tip @ tip * np.eye(3) - np.outer(tip, tip))
         mid = ref.r0[b] + 0.5 * L * ref.e[b] - c  # a uniform bar: about its midpoint m L^2/12
         e = ref.e[b]
-        inertia += m1 * (mid @ mid * np.eye(3) - np.outer(mid, mid)) + m1 * L**2 / 12 * (np.eye(3) - np.outer(e, e))
-    np.testing.assert_allclose(np.asarray(coeffs.theta0), inertia, rtol=1e-12, atol=1e-12 * inertia.max())
+        inertia += m1 * (mid @ mid * np.eye(3) - np.outer(mid, mid)) + m1 * L**2 / 12 * (
+            np.eye(3) - np.outer(e, e)
+        )
+    np.testing.assert_allclose(
+        np.asarray(coeffs.theta0), inertia, rtol=1e-12, atol=1e-12 * inertia.max()
+    )
     np.testing.assert_allclose(np.asarray(coeffs.c0), c, atol=1e-14)
     n_rate = 1.1e-3
     big_n = sat.n_coordinates
@@ -423,7 +460,15 @@ def test_gravity_torque_undeformed_closed_form(name, orientation, getkey):
         angles = 0.6 * jax.random.normal(getkey(), (3,))
         quat = fs.quat_from_angles(angles[0], angles[1], angles[2], orientation)
         k = _quat_to_dcm_reference(quat)[:, 2]
-        f_w, _, _, _ = forces(coeffs, jnp.zeros(3), jnp.zeros(big_n), jnp.zeros(big_n), jnp.asarray(k), n_rate**2, jnp.zeros(3))
+        f_w, _, _, _ = forces(
+            coeffs,
+            jnp.zeros(3),
+            jnp.zeros(big_n),
+            jnp.zeros(big_n),
+            jnp.asarray(k),
+            n_rate**2,
+            jnp.zeros(3),
+        )
         tau = 3 * n_rate**2 * np.cross(k, inertia @ k)
         np.testing.assert_allclose(np.asarray(f_w), tau, rtol=1e-10, atol=1e-12 * np.abs(tau).max())
 

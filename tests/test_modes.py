@@ -61,7 +61,7 @@ def test_shapes_boundary_conditions_and_ode(mu):
     s0 = jnp.array([0.0])
     s1 = jnp.array([1.0])
     phi0, d10, _, _ = mode_functions("clamped_free_tip", n, mu, s0)
-    phi1, d11, d21, d31 = mode_functions("clamped_free_tip", n, mu, s1)
+    phi1, _d11, d21, d31 = mode_functions("clamped_free_tip", n, mu, s1)
     phi0, d10, phi1, d21, d31 = (np.asarray(x)[:, 0] for x in (phi0, d10, phi1, d21, d31))
     # Shapes are O(1) and phi''' ~ lam^3: compare each condition on its natural scale.
     scale3 = lam**3
@@ -80,7 +80,11 @@ def test_shapes_boundary_conditions_and_ode(mu):
     vals = mode_functions("clamped_free_tip", n, mu, s)
     for i in range(3):
         ad = np.asarray(_derivative_in_s(funcs[i], s))
-        np.testing.assert_allclose(ad / lam[:, None] ** (i + 1), np.asarray(vals[i + 1]) / lam[:, None] ** (i + 1), atol=1e-10)
+        np.testing.assert_allclose(
+            ad / lam[:, None] ** (i + 1),
+            np.asarray(vals[i + 1]) / lam[:, None] ** (i + 1),
+            atol=1e-10,
+        )
     d4 = np.asarray(_derivative_in_s(funcs[3], s))
     np.testing.assert_allclose(d4 / lam[:, None] ** 4, np.asarray(vals[0]), atol=1e-9)
     # Textbook sign: phi''(0) > 0 (the mu = 0 shape has phi''(0) = 2 lam^2 before scaling).
@@ -105,7 +109,9 @@ def test_orthogonality_and_normalisation(mu):
     d2 = np.asarray(d2)
     lam = np.asarray(beam_roots(n, jnp.asarray(mu)))
     stiff = (d2 * w) @ d2.T
-    np.testing.assert_allclose(stiff / np.sqrt(np.outer(lam**4, lam**4)), (1.0 + mu) * np.eye(n), atol=1e-9 * (1 + mu))
+    np.testing.assert_allclose(
+        stiff / np.sqrt(np.outer(lam**4, lam**4)), (1.0 + mu) * np.eye(n), atol=1e-9 * (1 + mu)
+    )
 
 
 @pytest.mark.parametrize("mu", [0.0, 0.5, 2.0])
@@ -157,7 +163,9 @@ def test_polynomial_family():
         np.testing.assert_allclose(phi[a], sn**p, atol=1e-15)
         np.testing.assert_allclose(d1[a], p * sn ** (p - 1), atol=1e-13)
         np.testing.assert_allclose(d2[a], p * (p - 1) * sn ** (p - 2), atol=1e-12)
-        np.testing.assert_allclose(d3[a], p * (p - 1) * (p - 2) * (sn ** (p - 3) if p >= 3 else 0 * sn), atol=1e-12)
+        np.testing.assert_allclose(
+            d3[a], p * (p - 1) * (p - 2) * (sn ** (p - 3) if p >= 3 else 0 * sn), atol=1e-12
+        )
     # Admissible: clamped root conditions.
     assert np.all(phi[:, 0] == 0) and np.all(d1[:, 0] == 0)
     assert np.all(np.isfinite(d3))
@@ -216,5 +224,7 @@ def test_shape_n10_matches_extended_precision(mu):
         np.testing.assert_allclose(model[a], ref, atol=1e-10)
         la = lam[a]
         sigma = (np.cosh(la) + np.cos(la)) / (np.sinh(la) + np.sin(la))
-        naive = scale * (np.cosh(la * s) - np.cos(la * s) - sigma * (np.sinh(la * s) - np.sin(la * s)))
+        naive = scale * (
+            np.cosh(la * s) - np.cos(la * s) - sigma * (np.sinh(la * s) - np.sin(la * s))
+        )
         assert np.max(np.abs(naive - ref)) > 1e3 * np.max(np.abs(model[a] - ref))
