@@ -56,10 +56,16 @@ def _static_residual(x, coeffs: Coefficients, n_rate, quat_nom):
     return jnp.concatenate([f_w, f_q])
 
 
+def _lstsq(a, b):
+    # Least squares keeps a neutral direction (e.g. yaw when I1 = I2) at its starting value
+    # instead of turning the whole solution into NaN.
+    return jnp.linalg.lstsq(a, b)[0]
+
+
 def _newton(residual, x0):
     def body(_, x):
         jac = jax.jacfwd(residual)(x)
-        return x - jnp.linalg.solve(jac, residual(x))
+        return x - _lstsq(jac, residual(x))
 
     return jax.lax.fori_loop(0, 12, body, x0)
 
@@ -90,7 +96,7 @@ def equilibrium(sat: Satellite, orbit: Orbit, orientation: str = "along_track", 
         return _newton(f, x0)
 
     def tangent_solve(g, y):
-        return jnp.linalg.solve(jax.jacfwd(g)(y), y)
+        return _lstsq(jax.jacfwd(g)(y), y)
 
     x = jax.lax.custom_root(residual, jnp.zeros(3 + big_n), solve, tangent_solve)
     quat = quat_multiply(quat_nom, _rotvec_quat(x[:3]))
