@@ -381,3 +381,16 @@ def test_equilibrium_derivative_wrt_stiffness():
     # And the physics: the deflection scales as 1 / EJ to the same few 1e-5.
     d = float(f(g, jnp.asarray(ej))[0])
     assert abs(float(grad) / (-d / ej) - 1) < 5e-4
+
+
+def test_equilibrium_with_a_neutral_direction_stays_finite():
+    """I1 = I2 makes yaw neutral (singular static Jacobian); the equilibrium must still be the
+    symmetric undeformed one (straight booms, nominal attitude, by symmetry), not NaN."""
+    sat = fs.Satellite(
+        fs.Hub(100.0, [1e12, 1e12, 1e12]),
+        fs.Booms(15.0, 0.3, 5.0, 5.0, 0.0, [0.0, 0.5], 0.0, 2),
+    )
+    eq = fs.equilibrium(sat, fs.Orbit())
+    assert np.all(np.isfinite(np.asarray(eq.q)))
+    np.testing.assert_allclose(np.asarray(eq.q), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.abs(np.asarray(eq.quaternion)), [1, 0, 0, 0], atol=1e-12)
