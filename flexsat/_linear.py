@@ -135,6 +135,14 @@ def state_matrix(sat: Satellite, orbit: Orbit, orientation: str = "along_track",
     return jax.jacfwd(reduced)(x0), eq
 
 
+def linearize(sat: Satellite, orbit: Orbit, orientation: str = "along_track", torque_law=None):
+    """Equilibrium and linearisation in one call: ``(A, Equilibrium)``, see ``state_matrix``.
+
+    Jit-compiled; differentiable in every parameter of ``sat`` and ``orbit``.
+    """
+    return _state_matrix_jit(sat, orbit, orientation, torque_law)
+
+
 _state_matrix_jit = eqx.filter_jit(state_matrix)
 
 _GROUPS = (

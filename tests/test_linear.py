@@ -394,3 +394,25 @@ def test_equilibrium_with_a_neutral_direction_stays_finite():
     assert np.all(np.isfinite(np.asarray(eq.q)))
     np.testing.assert_allclose(np.asarray(eq.q), 0.0, atol=1e-12)
     np.testing.assert_allclose(np.abs(np.asarray(eq.quaternion)), [1, 0, 0, 0], atol=1e-12)
+
+
+def test_linearize_predicts_small_motions_of_the_nonlinear_model():
+    """expm(A t) x0 from ``linearize`` against a nonlinear simulation of a tiny perturbation
+    (a 1 mm in-plane deflection of boom 1): they agree to second order in the amplitude."""
+    sat = fs.Satellite(
+        fs.Hub(100.0, [10.0, 12.0, 8.0]),
+        fs.Booms(15.0, 0.3, 5.0, 5.0, 0.0, [0.0, 0.5], 0.05, 1),
+    )
+    orbit = fs.Orbit()
+    a_mat, eq = fs.linearize(sat, orbit)
+    big_n = 4
+    q0 = np.zeros(big_n)
+    q0[0] = 1e-3
+    ic = fs.InitialConditions(q=q0)
+    ts = np.linspace(0.0, 300.0, 7)
+    traj = fs.simulate(sat, orbit, ic, duration_s=300.0, saves=7, rtol=1e-11, atol=1e-14)
+    x0 = np.concatenate([np.zeros(6), q0, np.zeros(big_n)])
+    for t, q_sim in zip(ts, traj.modal_q):
+        x_lin = scipy.linalg.expm(np.asarray(a_mat) * t) @ x0
+        # Amplitude 1e-3 m: nonlinear terms are O(1e-6) of it relative to the 15 m boom.
+        np.testing.assert_allclose(q_sim, x_lin[6 : 6 + big_n], atol=1e-8)
