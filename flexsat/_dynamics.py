@@ -66,13 +66,15 @@ class NoTorque(eqx.Module):
 
 def inertia_tensor(c: Coefficients, q):
     """Theta(q), the inertia tensor about the deformed satellite's centre of mass (kg m^2)."""
-    th2q = jnp.einsum("klij,l->kij", c.theta2, q)
-    return c.theta0 + jnp.einsum("kij,k->ij", c.theta1 + th2q, q)
+    lin9 = c.lin_rows[:9] @ q
+    quad9 = c.quad_rows[:9] @ jnp.outer(q, q).reshape(-1)
+    return (c.theta0.reshape(9) + lin9 + quad9).reshape(3, 3)
 
 
 def coupling_matrix(c: Coefficients, q):
     """G(q) (3, N), the attitude-flexure inertia coupling."""
-    return c.g0 + jnp.einsum("kil,k->il", c.g1, q)
+    big_n = q.shape[0]
+    return c.g0 + (c.lin_rows[9 : 9 + 3 * big_n] @ q).reshape(3, big_n)
 
 
 def mass_matrix(c: Coefficients, q):
