@@ -124,7 +124,10 @@ def state_matrix(sat: Satellite, orbit: Orbit, orientation: str = "along_track",
 
     def reduced(x):
         dth, w, q, qd = x[:3], x[3:6], x[6 : 6 + big_n], x[6 + big_n :]
-        quat = quat_multiply(eq.quaternion, _rotvec_quat(dth))
+        # normalize(1, dtheta/2): equal to exp(dtheta/2) to first order and smooth at zero (the
+        # exponential map's second derivative is not), so parameter derivatives of A exist.
+        dq = jnp.concatenate([jnp.ones(1), 0.5 * dth])
+        quat = quat_multiply(eq.quaternion, dq / jnp.linalg.norm(dq))
         y = jnp.concatenate([quat, w, q, qd, jnp.zeros(1)])
         dy = vector_field(0.0, y, params)
         dquat = dy[0:4]

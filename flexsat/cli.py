@@ -50,6 +50,51 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("results", help="results file written by `flexsat simulate`")
     p.add_argument("--out", default=None, help="figure file (default: the results name, .png)")
 
+    p = sub.add_parser("fit", help="estimate parameters from a results-format data file")
+    p.add_argument("config", help="TOML configuration: the model and the initial guess")
+    p.add_argument("data", help="observations in the results format of `flexsat simulate` (.nc)")
+    p.add_argument(
+        "--params", required=True, help="comma-separated parameters, e.g. log_decrement,tip_mass"
+    )
+    p.add_argument("--variables", default=None, help="observed variables to use (default: all)")
+    p.add_argument("--optimizer", default="lbfgs", choices=["lbfgs", "adam"])
+    p.add_argument("--learning-rate", type=float, default=0.05, help="Adam step (log space)")
+    p.add_argument("--max-steps", type=int, default=100, help="iterations per stage")
+    p.add_argument(
+        "--stages", default="1", help="staged time window: increasing fractions, e.g. 0.1,0.3,1"
+    )
+    p.add_argument("--sigma", type=float, default=None, help="noise level of all variables")
+    p.add_argument("--out", default="flexsat_fit.json", help="results (JSON)")
+    p.add_argument("--plot", default="flexsat_fit.png", help="before/after figure (PNG)")
+    p.add_argument("--no-plot", action="store_true", help="do not write the figure")
+
+    p = sub.add_parser("design", help="gradient-based boom sizing ([design] table of the config)")
+    p.add_argument("config", help="TOML configuration with a [design] table")
+    p.add_argument("--out", default="flexsat_design.json", help="results (JSON)")
+    p.add_argument("--plot", default="flexsat_design.png", help="convergence figure (PNG)")
+    p.add_argument(
+        "--libration-plot",
+        default="flexsat_design_libration.png",
+        help="before/after libration figure (PNG)",
+    )
+    p.add_argument("--no-plot", action="store_true", help="do not write the figures")
+
+    p = sub.add_parser("sensitivity", help="ranked sensitivities of outputs to all parameters")
+    p.add_argument("config", nargs="?", help="TOML configuration (default: the built-in one)")
+    p.add_argument(
+        "--outputs",
+        default="frequencies,tip_deflection,rms_pointing",
+        help="comma-separated outputs: frequencies, tip_deflection, rms_pointing",
+    )
+    p.add_argument(
+        "--rank",
+        default=None,
+        help="output to rank by (default: the first bending frequency, frequency[3])",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", default="flexsat_sensitivity.png", help="bar chart (PNG)")
+    p.add_argument("--no-plot", action="store_true", help="do not write the figure")
+
     p = sub.add_parser("config", help="print a configuration")
     p.add_argument("config", nargs="?", help="TOML configuration to check and print in full")
     p.add_argument("--default", action="store_true", help="print the built-in default (commented)")
@@ -222,22 +267,264 @@ def _montecarlo(args) -> int:
 
 def _report(args) -> int:
     from ._montecarlo import open_monte_carlo
-    from ._report import plot_report, report_text, summarize
+    from ._report import monte_carlo_report, plot_monte_carlo, summarize_monte_carlo
 
     ds = open_monte_carlo(args.store).load()
     if args.json:
-        print(json.dumps(summarize(ds)))
+        print(json.dumps(summarize_monte_carlo(ds)))
     else:
-        print(report_text(ds))
+        print(monte_carlo_report(ds))
     if not args.no_plot:
         out = Path(args.plot) if args.plot else Path(str(Path(args.store)).rstrip("/") + ".png")
-        path = plot_report(ds, out)
+        path = plot_monte_carlo(ds, out)
         if not args.json:
             print(f"plot         {path}")
     return EXIT_OK
 
 
-_COMMANDS = {"simulate": _simulate, "modes": _modes, "plot": _plot, "config": _config_cmd}
+def _check_out_dirs(*paths) -> None:
+    for path in paths:
+        if path is not None and not Path(path).parent.is_dir():
+            raise FileNotFoundError(f"output folder not found: {Path(path).parent} (for {path})")
+
+
+def _fit_cmd(args) -> int:
+    import xarray as xr
+
+    from . import config as _config
+    from . import fit, observations_from_dataset
+    from .io import ENGINE
+
+    cfg = _config.load_config(args.config)
+    _check_out_dirs(args.out, None if args.no_plot else args.plot)
+    if not Path(args.data).is_file():
+        raise FileNotFoundError(f"data file not found: {args.data}")
+    try:
+        # Not io.load_results: observations may lack any of the results' variables.
+        with xr.open_dataset(args.data, engine=ENGINE) as ds:
+            ds = ds.load()
+    except OSError as err:
+        raise ValueError(f"{args.data}: not a readable netCDF-4 file ({err})") from None
+    variables = None if args.variables is None else [v.strip() for v in args.variables.split(",")]
+    obs = observations_from_dataset(
+        ds, variables, args.sigma, n_coordinates=cfg.satellite.n_coordinates
+    )
+    stages = [float(x) for x in args.stages.split(",")]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = fit(
+            cfg.satellite,
+            cfg.orbit,
+            cfg.initial,
+            obs,
+            args.params,
+            optimizer=args.optimizer,
+            learning_rate=args.learning_rate,
+            max_steps=args.max_steps,
+            stages=stages,
+            rtol=cfg.rtol,
+            atol=cfg.atol,
+            solver=cfg.solver,
+            max_solver_steps=cfg.max_steps,
+        )
+    _warn_lines(caught)
+    print(res.table())
+    print(
+        f"{'converged' if res.converged else 'NOT converged'}: {res.message}; "
+        f"{res.iterations} iterations, misfit {res.initial_loss:.4g} -> {res.final_loss:.4g}, "
+        f"{res.n_data} data"
+    )
+    Path(args.out).write_text(json.dumps(res.as_dict(), indent=2) + "\n")
+    print(f"results      {args.out}")
+    if not args.no_plot:
+        print(f"plot         {_plot_fit(cfg, obs, res, args.plot)}")
+    return EXIT_OK
+
+
+def _plot_fit(cfg, obs, res, path):
+    import jax.numpy as jnp
+
+    from . import coefficients, observables, solve
+    from .plots import _new_figure
+
+    names = obs.variables
+    fig, axes = _new_figure(len(names), 2.6 * len(names) + 1.0)
+    t = np.asarray(obs.times)
+    ts = np.linspace(0.0, float(t[-1]), 600)
+    curves = {}
+    for label, (sat, orbit, ic) in (
+        ("initial guess", (cfg.satellite, cfg.orbit, cfg.initial)),
+        ("fit", res.model),
+    ):
+        ys, _, _ = solve(sat, orbit, ic, jnp.asarray(ts), rtol=cfg.rtol, atol=cfg.atol)
+        curves[label] = observables(coefficients(sat), ys, ic.orientation)
+    for ax, name in zip(axes, names):
+        v = np.asarray(obs.values[name]).reshape(len(t), -1)
+        w = np.asarray(obs.weights[name]).reshape(len(t), -1)
+        for k in range(v.shape[1]):
+            ok = w[:, k] > 0
+            ax.plot(t[ok], v[ok, k], ".", ms=2, color="0.4", label="data" if k == 0 else None)
+            for label, style in (("initial guess", "--"), ("fit", "-")):
+                c = np.asarray(curves[label][name]).reshape(len(ts), -1)[:, k]
+                ax.plot(ts, c, style, lw=1, label=label if k == 0 else None)
+        ax.set_ylabel(name)
+        ax.legend(loc="upper right", fontsize="small")
+    axes[0].set_title("fit: data, initial guess and fitted model")
+    axes[-1].set_xlabel("time (s)")
+    fig.savefig(path, dpi=110)
+    return Path(path)
+
+
+def _design_cmd(args) -> int:
+    from . import config as _config
+    from . import design, design_problem, simulate
+
+    cfg = _config.load_config(args.config)
+    if not cfg.design:
+        raise ValueError(f"{args.config}: no [design] table (see `flexsat design --help`)")
+    _check_out_dirs(args.out, *(() if args.no_plot else (args.plot, args.libration_plot)))
+    d = cfg.design
+    problem = design_problem(
+        cfg.satellite,
+        cfg.orbit,
+        cfg.initial,
+        variables=d.get("variables", ["length", "tip_mass"]),
+        objective=d.get("objective", "rms_pointing"),
+        orbits=d.get("orbits", 1.0),
+        saves=d.get("saves", 101),
+        mass_budget=d.get("mass_budget"),
+        min_frequency_ratio=d.get("min_frequency_ratio"),
+        rtol=d.get("rtol", cfg.rtol),
+        atol=d.get("atol", cfg.atol),
+        solver=cfg.solver,
+    )
+    res = design(
+        problem,
+        bounds={k: tuple(v) for k, v in d.get("bounds", {}).items()},
+        optimizer=d.get("optimizer", "lbfgs"),
+        inner_steps=d.get("inner_steps", 30),
+        outer_steps=d.get("outer_steps", 8),
+    )
+    w = max(12, *(len(lab) for lab in res.labels))
+    print(f"{'variable':<{w}}  {'initial':>12}  {'optimum':>12}")
+    for lab, a, b in zip(res.labels, res.initial, res.optimum):
+        print(f"{lab:<{w}}  {a:12.6g}  {b:12.6g}")
+    print(
+        f"objective ({problem.objective_name}): {res.objective_initial:.6g} -> "
+        f"{res.objective_optimum:.6g}; total mass {res.total_mass:.6g} kg"
+    )
+    for n, g, m in zip(res.constraint_names, res.constraints, res.multipliers):
+        print(f"constraint {n:<16} g = {g:+.3e}  multiplier {m:.3g}")
+    print("active: " + (", ".join(res.active) if res.active else "none"))
+    print(("converged" if res.converged else "NOT converged") + f": {res.message}")
+    Path(args.out).write_text(json.dumps(res.as_dict(), indent=2) + "\n")
+    print(f"results      {args.out}")
+    if not args.no_plot:
+        from .plots import _new_figure
+
+        fig, (ax,) = _new_figure(1, 3.5)
+        ax.plot(np.arange(1, len(res.history) + 1), res.history, "o-", label="objective / start")
+        ax.plot(
+            np.arange(1, len(res.history) + 1),
+            res.violation_history,
+            "s--",
+            label="max constraint violation",
+        )
+        ax.set_xlabel("outer iteration")
+        ax.legend(fontsize="small")
+        ax.set_title("design convergence")
+        fig.savefig(args.plot, dpi=110)
+        fig, axes = _new_figure(3, 7.0)
+        duration = float(problem.ts[-1])
+        for label, (sat, orbit, ic) in (("initial", problem.base), ("optimum", res.model)):
+            tr = simulate(
+                sat,
+                orbit,
+                ic,
+                duration_s=duration,
+                saves=401,
+                rtol=cfg.rtol,
+                atol=cfg.atol,
+                solver=cfg.solver,
+            )
+            for ax, name in zip(axes, ("pitch", "yaw", "roll")):
+                ax.plot(tr.time / float(orbit.period), np.degrees(getattr(tr, name)), label=label)
+                ax.set_ylabel(f"{name} (deg)")
+        axes[0].legend(fontsize="small")
+        axes[0].set_title("libration before and after the design")
+        axes[-1].set_xlabel("time (orbits)")
+        fig.savefig(args.libration_plot, dpi=110)
+        print(f"plots        {args.plot}, {args.libration_plot}")
+    return EXIT_OK
+
+
+def _sensitivity_cmd(args) -> int:
+    from . import config as _config
+    from . import sensitivity
+
+    cfg = _config.load_config(args.config)
+    _check_out_dirs(None if args.no_plot else args.plot)
+    orbits = (
+        cfg.orbits if cfg.orbits is not None else cfg.total_duration_s / float(cfg.orbit.period)
+    )
+    res = sensitivity(
+        cfg.satellite,
+        cfg.orbit,
+        cfg.initial,
+        outputs=args.outputs,
+        orbits=orbits,
+        saves=min(cfg.saves, 201),
+        rtol=cfg.rtol,
+        atol=cfg.atol,
+        solver=cfg.solver,
+    )
+    rank = args.rank
+    if rank is None:
+        rank = "frequency[3]" if "frequency[3]" in res.output_labels else res.output_labels[0]
+    if rank not in res.output_labels:
+        raise ValueError(f"--rank {rank!r}: not an output ({', '.join(res.output_labels)})")
+    rows = res.ranked(rank)
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    **res.as_dict(),
+                    "output_labels": res.output_labels,
+                    "parameter_labels": res.parameter_labels,
+                    "ranked_by": rank,
+                }
+            )
+        )
+    else:
+        i = res.output_labels.index(rank)
+        print(f"{rank} = {res.values[i]:.6g} ({res.mode} mode); ranked by |d ln y / d ln p|")
+        print(f"{'parameter':<18}  {'d ln y/d ln p':>14}  {'dy/dp (SI)':>14}")
+        for lab, nrm, raw in rows:
+            print(f"{lab:<18}  {nrm:14.5g}  {raw:14.5g}")
+    if not args.no_plot:
+        from .plots import _new_figure
+
+        fig, (ax,) = _new_figure(1, 4.0)
+        labs = [r[0] for r in rows]
+        vals = [0.0 if not np.isfinite(r[1]) else r[1] for r in rows]
+        ax.barh(labs[::-1], vals[::-1])
+        ax.set_xlabel(f"d ln {rank} / d ln p")
+        ax.set_title(f"sensitivity of {rank}")
+        fig.savefig(args.plot, dpi=110)
+        if not args.json:
+            print(f"plot         {args.plot}")
+    return EXIT_OK
+
+
+_COMMANDS = {
+    "simulate": _simulate,
+    "modes": _modes,
+    "plot": _plot,
+    "config": _config_cmd,
+    "fit": _fit_cmd,
+    "design": _design_cmd,
+    "sensitivity": _sensitivity_cmd,
+}
 _COMMANDS.update({"montecarlo": _montecarlo, "report": _report})
 
 

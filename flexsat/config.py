@@ -74,7 +74,8 @@ solver = "dopri8"               # "dopri8", "dopri5", "tsit5" or "kvaerno5" (imp
 max_steps = 500000              # step budget (integer >= 1)
 """
 
-# Kind of each key: "number", "vector" (list of numbers), "number_or_vector", "int", "str".
+# Kind of each key: "number", "vector" (list of numbers), "number_or_vector", "int", "str",
+# "str_list" (list of strings), "bounds" (table of [lower, upper]).
 _SCHEMA: dict[str, dict[str, str]] = {
     "hub": {"mass": "number", "inertia": "vector"},
     "booms": {
@@ -110,9 +111,47 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "solver": "str",
         "max_steps": "int",
     },
+    # Optional (``flexsat design``); absent from the defaults and from ``raw`` unless given.
+    "design": {
+        "variables": "str_list",
+        "objective": "str",
+        "orbits": "number",
+        "saves": "int",
+        "mass_budget": "number",
+        "min_frequency_ratio": "number",
+        "bounds": "bounds",
+        "optimizer": "str",
+        "inner_steps": "int",
+        "outer_steps": "int",
+        "rtol": "number",
+        "atol": "number",
+    },
 }
 
-_INT_MIN = {"booms.modes": 1, "simulation.saves": 2, "simulation.max_steps": 1}
+_OPTIONAL_TABLES = ("design",)
+
+DESIGN_TOML_EXAMPLE = """\
+[design]                        # optional: `flexsat design` (gradient-based boom sizing)
+variables = ["length", "tip_mass"]   # of length, tip_mass, bending_stiffness, mount_angle
+objective = "rms_pointing"      # "rms_pointing", "peak_pointing" (rad) or "tip_deflection" (m)
+orbits = 1.0                    # run length of the objective (orbits); use an eccentric [orbit]
+saves = 101                     # samples of the objective over the run (integer >= 2)
+mass_budget = 112.0             # total mass limit (kg); omit for none
+min_frequency_ratio = 25.0      # first boom bending frequency / orbital rate >= this; omit for none
+bounds = { length = [5.0, 25.0], tip_mass = [0.5, 10.0] }   # [lower, upper] per variable
+optimizer = "lbfgs"             # "lbfgs" or "adam"
+inner_steps = 30                # optimizer iterations per augmented-Lagrangian subproblem
+outer_steps = 8                 # multiplier updates
+"""
+
+_INT_MIN = {
+    "booms.modes": 1,
+    "simulation.saves": 2,
+    "simulation.max_steps": 1,
+    "design.saves": 2,
+    "design.inner_steps": 1,
+    "design.outer_steps": 1,
+}
 
 _DEFAULTS: dict[str, dict[str, Any]] = tomllib.loads(DEFAULT_TOML)
 
@@ -139,6 +178,21 @@ def _normalise(name: str, kind: str, v):
         if not _is_number(v):
             raise ValueError(f"{name} = {v!r}: must be a number or a list of numbers")
         return float(v)
+    if kind == "str_list":
+        if not isinstance(v, list) or not v or not all(isinstance(x, str) for x in v):
+            raise ValueError(f"{name} = {v!r}: must be a non-empty list of strings")
+        return list(v)
+    if kind == "bounds":
+        if not isinstance(v, dict):
+            raise ValueError(f"{name} = {v!r}: must be a table {{variable = [lower, upper]}}")
+        out = {}
+        for key, b in v.items():
+            if not (isinstance(b, list) and len(b) == 2 and all(_is_number(x) for x in b)):
+                raise ValueError(f"{name}.{key} = {b!r}: must be [lower, upper]")
+            if not b[0] < b[1]:
+                raise ValueError(f"{name}.{key} = {b!r}: lower must be < upper")
+            out[key] = [float(b[0]), float(b[1])]
+        return out
     if kind == "int":
         if not isinstance(v, int) or isinstance(v, bool) or v < _INT_MIN[name]:
             raise ValueError(f"{name} = {v!r}: must be an integer >= {_INT_MIN[name]}")
@@ -169,6 +223,8 @@ def _merge(data: dict) -> dict[str, dict[str, Any]]:
                 )
     merged: dict[str, dict[str, Any]] = {}
     for table, kinds in _SCHEMA.items():
+        if table in _OPTIONAL_TABLES and table not in data:
+            continue
         given = data.get(table, {})
         body = {k: v for k, v in _DEFAULTS.get(table, {}).items() if k in kinds}
         if table == "simulation" and "duration" in given:
@@ -211,6 +267,7 @@ class Config:
     solver: str
     max_steps: int
     raw: dict
+    design: dict | None = None
     montecarlo: MonteCarloSettings | None = None
 
     @property
@@ -307,6 +364,7 @@ def parse_config(data: dict) -> Config:
         solver=sim["solver"],
         max_steps=sim["max_steps"],
         raw=raw,
+        design=raw.get("design"),
         montecarlo=montecarlo,
     )
 
@@ -383,4 +441,11 @@ def config_from_models(
     return parse_config(data)
 
 
-__all__ = ["DEFAULT_TOML", "Config", "config_from_models", "load_config", "parse_config"]
+__all__ = [
+    "DEFAULT_TOML",
+    "DESIGN_TOML_EXAMPLE",
+    "Config",
+    "config_from_models",
+    "load_config",
+    "parse_config",
+]

@@ -1,0 +1,265 @@
+"""Monte Carlo benchmark: batched chunks vs a loop of single solves vs a loop of scipy solves.
+
+Run from the repository root: ``python -m benchmarks.montecarlo [--quick]``. Writes
+``benchmarks/results/montecarlo.json``. The study is the built-in default satellite (n = 2), one
+orbit, Dopri8 at rtol 1e-6 and atol 1e-9, 201 saves for the summaries and a 51-point series,
+with the tip mass, the decrement, the initial angles and rates dispersed. Rates are samples per
+second of warm runs (compilation reported apart), medians of repeated runs.
+
+- ``batched_samples_per_s``: ``flexsat.monte_carlo`` in this process, chunks of 64, store
+  writes included.
+- ``pool_2_workers``: the same on a local pool of two worker processes (``workers=2``).
+- ``loop_samples_per_s``: a Python loop of single ``flexsat.solve`` calls (one compiled program,
+  parameters changed per call), summaries not included.
+- ``scipy_samples_per_s``: a loop of ``scipy.integrate.solve_ivp`` (DOP853, same tolerances) on
+  the jitted right-hand side.
+- ``peak_rss_mb``: peak resident memory of a fresh process running N samples at chunk size 64,
+  for two N ten times apart (flat: memory bounded by the chunk, not the sample count).
+- ``chunk_scaling``, ``n_scaling``: batched samples/s against the chunk size and against n.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np
+
+import flexsat as fs
+
+from ._common import machine, median_time, write
+
+RTOL, ATOL = 1e-6, 1e-9
+
+
+def study_toml(samples: int, chunk: int, n_modes: int = 2, seed: int = 0) -> str:
+    return f"""\
+[booms]
+modes = {n_modes}
+
+[simulation]
+orbits = 1.0
+saves = 201
+rtol = {RTOL}
+atol = {ATOL}
+
+[montecarlo]
+samples = {samples}
+seed = {seed}
+chunk_size = {chunk}
+series_saves = 51
+
+[montecarlo.dispersions]
+"booms.tip_mass" = {{ distribution = "truncated_normal", mean = 5.0, std = 0.25, low = 0.0 }}
+"booms.log_decrement" = {{ distribution = "lognormal", median = 0.03, sigma = 0.3 }}
+"attitude.angles" = {{ distribution = "normal", mean = [0.1, 0.02, 0.05], std = 0.02 }}
+"attitude.rates" = {{ distribution = "normal", mean = 0.0, std = 2e-5 }}
+"""
+
+
+def batched_rate(samples: int, chunk: int, n_modes: int = 2, repeats: int = 1) -> dict:
+    """Warm samples/s of ``monte_carlo`` in this process (a first small run compiles)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        fs.monte_carlo(study_toml(chunk, chunk, n_modes, seed=99), Path(tmp) / "warm.zarr")
+        first = time.perf_counter() - t0
+        walls = []
+        for r in range(repeats):
+            store = Path(tmp) / f"run{r}.zarr"
+            t0 = time.perf_counter()
+            ds = fs.monte_carlo(study_toml(samples, chunk, n_modes, seed=r), store)
+            walls.append(time.perf_counter() - t0)
+        failed = int((ds["result"].values != 0).sum())
+    wall = statistics.median(walls)
+    return {
+        "samples": samples,
+        "chunk_size": chunk,
+        "n_modes": n_modes,
+        "samples_per_s": samples / wall,
+        "wall_s": wall,
+        "wall_all_s": walls,
+        "first_chunk_s": first,
+        "failed": failed,
+    }
+
+
+def pool_rate(samples: int, chunk: int, workers: int) -> dict:
+    """Warm samples/s of ``monte_carlo`` on a local pool of `workers` processes (Dask)."""
+    from distributed import Client, LocalCluster
+
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        t0 = time.perf_counter()
+        warm = study_toml(chunk * workers, chunk, seed=99)
+        fs.monte_carlo(warm, Path(tmp) / "warm.zarr", client=client)
+        first = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        fs.monte_carlo(study_toml(samples, chunk), Path(tmp) / "run.zarr", client=client)
+        wall = time.perf_counter() - t0
+    return {
+        "samples": samples,
+        "chunk_size": chunk,
+        "workers": workers,
+        "samples_per_s": samples / wall,
+        "wall_s": wall,
+        "warm_up_s": first,
+    }
+
+
+def _models(samples: int, n_modes: int = 2):
+    from flexsat._montecarlo import prepare, sample_models
+
+    run = prepare(study_toml(samples, 64, n_modes))
+    values = run.settings.draw(run.nominal, np.arange(samples))
+    return run, [sample_models(run, {p: v[k] for p, v in values.items()}) for k in range(samples)]
+
+
+def loop_rate(samples: int, repeats: int) -> dict:
+    run, models = _models(samples)
+    cfg = run.config
+    ts = run.ts
+    kw = {"rtol": RTOL, "atol": ATOL, "solver": cfg.solver, "max_steps": cfg.max_steps}
+    t0 = time.perf_counter()
+    fs.solve(*models[0], ts, **kw)[0].block_until_ready()
+    compile_s = time.perf_counter() - t0
+
+    def loop():
+        for m in models:
+            fs.solve(*m, ts, **kw)[0].block_until_ready()
+
+    wall, walls = median_time(loop, repeats)
+    return {
+        "samples": samples,
+        "samples_per_s": samples / wall,
+        "wall_all_s": walls,
+        "first_call_s": compile_s,
+    }
+
+
+def scipy_rate(samples: int) -> dict:
+    from scipy.integrate import solve_ivp
+
+    run, models = _models(samples)
+    ts = run.ts
+    walls = []
+    for sat, orbit, ic in models:
+        params = fs.Params(fs.coefficients(sat), orbit, fs.NoTorque())
+        y0 = np.asarray(fs.initial_state(sat, orbit, ic))
+        rhs = jax.jit(fs.vector_field)
+        rhs(0.0, y0, params).block_until_ready()  # compiled once (same shapes), warm
+        t0 = time.perf_counter()
+        sol = solve_ivp(
+            lambda t, y, rhs=rhs, params=params: np.asarray(rhs(t, y, params)),
+            (0.0, float(ts[-1])),
+            y0,
+            method="DOP853",
+            rtol=RTOL,
+            atol=ATOL,
+            t_eval=ts,
+        )
+        walls.append(time.perf_counter() - t0)
+        assert sol.success, sol.message
+    wall = statistics.median(walls)
+    return {"samples": samples, "samples_per_s": 1.0 / wall, "wall_per_sample_all_s": walls}
+
+
+def peak_rss(samples: int, chunk: int) -> dict:
+    """Peak RSS (MB) of a fresh process running `samples` at `chunk` (and its wall time)."""
+    code = (
+        "import jax, json, resource, sys, tempfile, time; "
+        "jax.config.update('jax_enable_x64', True); "
+        "import flexsat as fs; from benchmarks.montecarlo import study_toml; "
+        "d = tempfile.mkdtemp(); t = time.perf_counter(); "
+        f"fs.monte_carlo(study_toml({samples}, {chunk}), d + '/s.zarr'); "
+        "print(json.dumps({'wall_s': time.perf_counter() - t, "
+        "'peak_rss_mb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(__file__).parent.parent,
+    )
+    return {"samples": samples, "chunk_size": chunk, **json.loads(out.stdout.splitlines()[-1])}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m benchmarks.montecarlo", description=__doc__.splitlines()[0]
+    )
+    ap.add_argument("--quick", action="store_true", help="fewer and smaller runs (~10 minutes)")
+    args = ap.parse_args(argv)
+    q = args.quick
+    n_main = 256 if q else 10_000
+    repeats = 1 if q else 3
+    memory_ns = (64, 640) if q else (1000, 10_000)
+    chunks = (16, 64) if q else (8, 32, 64, 128)
+    modes = (1, 2, 3, 4)
+    n_scale = 64 if q else 256
+
+    print(f"jax {jax.__version__}, backend {jax.default_backend()}, float64")
+    batched = batched_rate(n_main, 64, repeats=repeats)
+    print(f"batched (chunks of 64): {batched['samples_per_s']:.2f} samples/s over {n_main}")
+    pool = pool_rate(n_main, 64, 2)
+    print(f"batched on 2 local worker processes: {pool['samples_per_s']:.2f} samples/s")
+    loop = loop_rate(16 if q else 64, repeats=3)
+    print(f"loop of single solves: {loop['samples_per_s']:.2f} samples/s")
+    scipy = scipy_rate(2 if q else 5)
+    print(f"loop of scipy solve_ivp: {scipy['samples_per_s']:.3f} samples/s")
+    memory = [peak_rss(n, 64) for n in memory_ns]
+    for m in memory:
+        print(
+            f"peak RSS for {m['samples']} samples: {m['peak_rss_mb']:.0f} MB ({m['wall_s']:.0f} s)"
+        )
+    chunk_scaling = [batched_rate(4 * c if q else max(4 * c, 256), c) for c in chunks]
+    for c in chunk_scaling:
+        print(f"chunk {c['chunk_size']}: {c['samples_per_s']:.2f} samples/s")
+    n_scaling = [batched_rate(n_scale, 64, n_modes=n) for n in modes]
+    for c in n_scaling:
+        print(f"n = {c['n_modes']}: {c['samples_per_s']:.2f} samples/s")
+
+    data = {
+        "benchmark": "montecarlo",
+        "study": tomllib.loads(study_toml(n_main, 64)),
+        "batched": batched,
+        "pool_2_workers": pool,
+        "loop": loop,
+        "scipy": scipy,
+        "speedup_vs_loop": batched["samples_per_s"] / loop["samples_per_s"],
+        "speedup_vs_scipy": batched["samples_per_s"] / scipy["samples_per_s"],
+        "pool_speedup_vs_loop": pool["samples_per_s"] / loop["samples_per_s"],
+        "pool_speedup_vs_scipy": pool["samples_per_s"] / scipy["samples_per_s"],
+        "peak_rss_mb": memory,
+        "peak_rss_ratio": memory[-1]["peak_rss_mb"] / memory[0]["peak_rss_mb"],
+        "chunk_scaling": chunk_scaling,
+        "n_scaling": n_scaling,
+        "quick": bool(q),
+        "machine": machine(),
+    }
+    path = write("montecarlo", data)
+    print(
+        f"speedup vs loop {data['speedup_vs_loop']:.2f}x, vs scipy {data['speedup_vs_scipy']:.1f}x, "
+        f"peak RSS ratio {data['peak_rss_ratio']:.3f} -> {path}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

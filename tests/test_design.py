@@ -1,0 +1,165 @@
+"""Design (flexsat.design): gradients vs finite differences, and the optimum vs a grid scan."""
+
+import functools
+
+import equinox as eqx
+import jax
+import numpy as np
+import pytest
+from helpers import default_like
+
+import flexsat as fs
+
+# Half an orbit of an eccentric orbit from the nominal attitude at rest: the orbit forces the
+# libration, and more tip mass (more inertia about the pitch and roll axes) reduces it.
+ORBIT_E = fs.Orbit(semi_major_axis=7.4e6, eccentricity=0.05)
+IC = fs.InitialConditions()
+
+
+# Module-level jitted wrappers: problems of the same structure share one compiled program.
+@eqx.filter_jit
+def _objective(pb, x):
+    return pb.objective(x)
+
+
+@eqx.filter_jit
+def _gradient(pb, x):
+    return jax.grad(pb.objective)(x)
+
+
+@eqx.filter_jit
+def _constraint_jacobian(pb, x):
+    return jax.jacfwd(pb.constraints)(x)
+
+
+@pytest.fixture(scope="module")
+def problem():
+    sat = default_like(n_modes=1, log_decrement=0.03)
+    return fs.design_problem(
+        sat,
+        ORBIT_E,
+        IC,
+        variables=["tip_mass"],
+        objective="rms_pointing",
+        orbits=0.5,
+        saves=21,
+        mass_budget=111.0,
+        rtol=1e-8,
+        atol=1e-10,
+    )
+
+
+@pytest.mark.parametrize(
+    "objective, orbit",
+    [
+        ("rms_pointing", fs.Orbit()),
+        ("rms_pointing", ORBIT_E),
+        ("peak_pointing", ORBIT_E),
+        ("tip_deflection", ORBIT_E),
+    ],
+    ids=["rms-circular", "rms-elliptic", "peak-elliptic", "tip-elliptic"],
+)
+def test_objective_gradients_match_central_differences(objective, orbit):
+    # Damping on, booms excited; tight tolerances so that the finite difference (step 1e-4
+    # relative) is good to ~1e-8 and the 1e-5 comparison tests the reverse-mode gradient.
+    sat = default_like(n_modes=1, log_decrement=0.03)
+    ic = fs.InitialConditions(angles=[0.05, 0.02, 0.01], q=[0.05, 0.02, 0.03, 0.0])
+    pb = fs.design_problem(
+        sat,
+        orbit,
+        ic,
+        variables=["length", "tip_mass"],
+        objective=objective,
+        orbits=0.1,
+        saves=11,
+        rtol=1e-12,
+        atol=1e-14,
+    )
+    f = functools.partial(_objective, pb)
+    x0 = np.array([15.0, 5.0])
+    g = np.asarray(_gradient(pb, x0))
+    for i in range(2):
+        h = 1e-4 * x0[i]
+        e = np.zeros(2)
+        e[i] = h
+        fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
+        assert abs(g[i] - fd) <= 1e-5 * abs(fd), (i, g[i], fd)
+
+
+def test_constraint_gradients_match_central_differences():
+    sat = default_like(n_modes=1, log_decrement=0.03)
+    pb = fs.design_problem(
+        sat,
+        fs.Orbit(),
+        variables=["length", "tip_mass"],
+        mass_budget=120.0,
+        min_frequency_ratio=20.0,
+    )
+    g = eqx.filter_jit(pb.constraints)
+    x0 = np.array([15.0, 5.0])
+    jc = np.asarray(_constraint_jacobian(pb, x0))
+    for i in range(2):
+        h = 1e-4 * x0[i]
+        e = np.zeros(2)
+        e[i] = h
+        fdc = (np.asarray(g(x0 + e)) - np.asarray(g(x0 - e))) / (2 * h)
+        np.testing.assert_allclose(jc[:, i], fdc, rtol=1e-5)
+    # more length or tip mass: heavier, and a lower bending frequency
+    assert np.all(jc > 0)
+
+
+@pytest.mark.slow
+def test_design_reaches_grid_optimum_within_budget(problem):
+    grid = np.arange(1.0, 8.01, 0.5)
+    vals = [fs.evaluate_design(problem, [m]) for m in grid]
+    feasible = [(f, m) for (f, g), m in zip(vals, grid) if np.all(g <= 0)]
+    f_best, m_best = min(feasible)
+    res = fs.design(problem, bounds={"tip_mass": (1.0, 8.0)}, inner_steps=10, outer_steps=5)
+    (m_opt,) = res.optimum
+    assert abs(m_opt - m_best) <= 0.5  # the grid's resolution
+    assert res.total_mass <= 111.0 * (1 + 1e-5)  # feasible to the design tolerance
+    assert res.objective_optimum <= f_best * (1 + 1e-6)
+    assert res.active == ["mass_budget"]
+    assert res.converged, res.message
+
+
+def test_bad_design_input():
+    sat = default_like(n_modes=1)
+    with pytest.raises(ValueError, match="design.objective"):
+        fs.design_problem(sat, ORBIT_E, objective="beauty")
+    with pytest.raises(ValueError, match="design.variables"):
+        fs.design_problem(sat, ORBIT_E, variables=["hub_mass"])
+    with pytest.raises(ValueError, match="design.mass_budget"):
+        fs.design_problem(sat, ORBIT_E, mass_budget=-1.0)
+
+
+def test_design_table_parses_and_round_trips():
+    import tomllib
+
+    from flexsat.config import DESIGN_TOML_EXAMPLE, load_config, parse_config
+
+    cfg = parse_config(tomllib.loads(DESIGN_TOML_EXAMPLE))
+    assert cfg.design["bounds"] == {"length": [5.0, 25.0], "tip_mass": [0.5, 10.0]}
+    assert cfg.design["variables"] == ["length", "tip_mass"]
+    assert parse_config(tomllib.loads(cfg.to_toml())).raw == cfg.raw
+    assert load_config(None).design is None and "design" not in load_config(None).raw
+    for bad, text in (
+        ({"design": {"colour": 1}}, "design.colour: unknown key"),
+        ({"design": {"bounds": {"length": [3.0, 1.0]}}}, "design.bounds.length"),
+        ({"design": {"variables": "length"}}, "design.variables"),
+    ):
+        with pytest.raises(ValueError, match=text):
+            parse_config(bad)
+
+
+def test_design_cli_bad_input(tmp_path, capsys):
+    from flexsat.cli import main
+
+    path = tmp_path / "c.toml"
+    path.write_text("[booms]\nmodes = 1\n")
+    assert main(["design", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("flexsat: error:") and "[design]" in err and "\n" not in err
+    path.write_text('[design]\nobjective = "beauty"\n')
+    assert main(["design", str(path)]) == 2
+    assert "design.objective" in capsys.readouterr().err

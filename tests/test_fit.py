@@ -1,0 +1,160 @@
+"""Identification (flexsat.fit): gradients vs finite differences, recovery from synthetic data,
+bad input. The synthetic record excites the booms with an initial antisymmetric (S-shaped)
+in-plane modal displacement, which couples into pitch: without it the decrement and EJ would
+leave no trace in the attitude data."""
+
+import diffrax
+import equinox as eqx
+import jax
+import numpy as np
+import pytest
+import xarray as xr
+from helpers import default_like
+
+import flexsat as fs
+
+ORBIT_C = fs.Orbit()
+ORBIT_E = fs.Orbit(semi_major_axis=7.4e6, eccentricity=0.05)
+IC = fs.InitialConditions(angles=[0.02, 0.01, 0.0], q=[0.2, 0.05, 0.2, 0.0])
+
+
+def _synthetic(sat, orbit, ic, times, rng, noise=0.01):
+    ys, result, _ = fs.solve(sat, orbit, ic, times)
+    assert result == diffrax.RESULTS.successful
+    obs = fs.observables(fs.coefficients(sat), ys)
+    p = np.asarray(obs["pitch"])
+    sig = noise * np.sqrt(np.mean(p**2))
+    return {"pitch": p + sig * rng.standard_normal(p.shape)}, sig
+
+
+@pytest.fixture(scope="module")
+def short_data():
+    rng = np.random.default_rng(1)
+    times = np.sort(rng.uniform(0.0, 60.0, 40))
+    sat = default_like(n_modes=1, log_decrement=0.03)
+    data, sig = _synthetic(sat, ORBIT_C, IC, times, rng)
+    return fs.observations(times, data, sigma={"pitch": sig})
+
+
+@pytest.mark.parametrize("orbit", [ORBIT_C, ORBIT_E], ids=["circular", "elliptic"])
+def test_misfit_gradient_matches_central_differences(short_data, orbit):
+    # Tight solver tolerances so that the finite difference (step 1e-4 relative) resolves the
+    # derivative to ~1e-7: the comparison at 1e-5 then tests the reverse-mode gradient.
+    kw = {"rtol": 1e-12, "atol": 1e-14}
+    base = default_like(n_modes=1, log_decrement=0.04)
+
+    def loss(ej, delta):
+        sat = eqx.tree_at(
+            lambda s: (s.booms.bending_stiffness, s.booms.log_decrement), base, (ej, delta)
+        )
+        return fs.misfit(sat, orbit, IC, short_data, "bending_stiffness,log_decrement", **kw)
+
+    g = jax.grad(loss, argnums=(0, 1))(5.5, 0.04)
+    for i, (x0, h) in enumerate([(5.5, 5.5e-4), (0.04, 4e-6)]):
+        args = [5.5, 0.04]
+        args[i] = x0 + h
+        fp = float(loss(*args))
+        args[i] = x0 - h
+        fm = float(loss(*args))
+        fd = (fp - fm) / (2 * h)
+        assert abs(float(g[i]) - fd) <= 1e-5 * abs(fd), (i, float(g[i]), fd)
+        assert abs(fd) > 1e-3  # the data do depend on the parameter
+
+
+@pytest.mark.slow
+def test_fit_recovers_decrement_and_stiffness():
+    # Truth: decrement 0.03, EJ 5 N m^2; 1 % noise on pitch; start 2x wrong for both.
+    rng = np.random.default_rng(0)
+    times = np.sort(rng.uniform(0.0, 200.0, 200))
+    true = default_like(n_modes=1, log_decrement=0.03, EJ=5.0)
+    ic = fs.InitialConditions(angles=[0.02, 0.0, 0.0], q=[0.2, 0.0, 0.2, 0.0])
+    data, sig = _synthetic(true, ORBIT_C, ic, times, rng)
+    obs = fs.observations(times, data, sigma={"pitch": sig})
+    guess = default_like(n_modes=1, log_decrement=0.06, EJ=10.0)
+    res = fs.fit(
+        guess,
+        ORBIT_C,
+        ic,
+        obs,
+        "log_decrement,bending_stiffness",
+        stages=(0.07, 0.2, 0.5, 1.0),
+        max_steps=60,
+    )
+    assert res.converged, res.message
+    delta, ej = res.estimate
+    assert abs(delta - 0.03) <= 0.05 * 0.03
+    assert abs(ej - 5.0) <= 0.01 * 5.0
+    assert np.all(np.abs(res.estimate - [0.03, 5.0]) <= 3 * res.standard_error)
+    assert np.all(res.standard_error > 0)
+    assert res.loss_history[0] > 10 * res.loss_history[-1]
+    np.testing.assert_allclose(res.initial, [0.06, 10.0])
+
+
+def test_fit_adam_with_bounds_not_converged_returns_best(short_data):
+    guess = default_like(n_modes=1, log_decrement=0.03, EJ=5.5)
+    with pytest.warns(UserWarning, match="did not converge"):
+        res = fs.fit(
+            guess,
+            ORBIT_C,
+            IC,
+            short_data,
+            ["bending_stiffness"],
+            optimizer="adam",
+            learning_rate=0.02,
+            max_steps=4,
+            bounds={"bending_stiffness": (5.2, 6.0)},
+            rtol=1e-8,
+            atol=1e-10,
+        )
+    assert not res.converged
+    assert 5.2 <= res.estimate[0] <= 6.0
+    assert len(res.loss_history) == 4
+    # the best point is returned: its loss is the lowest seen
+    assert res.estimate[0] < 5.5
+    assert min(res.loss_history) <= res.loss_history[0]
+
+
+def _ds(times, **vars_):
+    return xr.Dataset(
+        {k: ("time", np.asarray(v)) for k, v in vars_.items()}, coords={"time": times}
+    )
+
+
+def test_bad_input_one_line_errors(short_data):
+    sat = default_like(n_modes=1, log_decrement=0.03)
+    with pytest.raises(ValueError, match="unknown parameter 'stiffness'") as e:
+        fs.fit(sat, ORBIT_C, IC, short_data, "stiffness")
+    assert "\n" not in str(e.value)
+    with pytest.raises(ValueError, match=r"log_decrement\[3\].*not in the model"):
+        fs.fit(sat, ORBIT_C, IC, short_data, "log_decrement[3]")
+    with pytest.raises(ValueError, match="no usable variables"):
+        fs.observations_from_dataset(_ds([0.0, 1.0], jacobi=[1.0, 2.0]))
+    with pytest.raises(ValueError, match="no usable variables"):
+        fs.observations_from_dataset(_ds([0.0, 1.0], pitch=[np.nan, np.nan]))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        fs.observations([0.0, 2.0, 1.0], {"pitch": [0.0, 0.1, 0.2]})
+    with pytest.raises(ValueError, match="stages"):
+        fs.fit(sat, ORBIT_C, IC, short_data, "tip_mass", stages=(0.5,))
+    with pytest.raises(ValueError, match="bounds"):
+        fs.fit(sat, ORBIT_C, IC, short_data, "tip_mass", bounds={"length": (1, 2)})
+    undamped = default_like(n_modes=1, log_decrement=0.0)
+    with pytest.raises(ValueError, match="log space"):
+        fs.fit(undamped, ORBIT_C, IC, short_data, "log_decrement")
+
+
+def test_fit_cli_bad_input(tmp_path, capsys):
+    from flexsat.cli import main
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[booms]\nmodes = 1\n")
+    data = tmp_path / "d.nc"
+    _ds([0.0, 1.0, 2.0], jacobi=[1.0, 2.0, 3.0]).to_netcdf(data, engine="h5netcdf")
+    assert main(["fit", str(cfg), str(data), "--params", "bending_stiffness"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no usable variables" in err and "\n" not in err
+    _ds([0.0, 2.0, 1.0], pitch=[0.0, 0.1, 0.2]).to_netcdf(data, engine="h5netcdf", mode="w")
+    assert main(["fit", str(cfg), str(data), "--params", "bending_stiffness"]) == 2
+    assert "strictly increasing" in capsys.readouterr().err
+    _ds([0.0, 1.0, 2.0], pitch=[0.0, 0.1, 0.2]).to_netcdf(data, engine="h5netcdf", mode="w")
+    assert main(["fit", str(cfg), str(data), "--params", "stiffness"]) == 2
+    assert "unknown parameter" in capsys.readouterr().err

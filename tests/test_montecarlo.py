@@ -1,0 +1,403 @@
+"""Monte Carlo: sampling, chunked vmapped runs, the crash-safe store, Dask, the report.
+
+Every run here is tiny (n = 1, 0.05 orbits, Tsit5 at rtol 1e-5, a few samples) and the chunk
+shapes are few (1, 7 and 64), because each new chunk shape costs one compilation (~15 s on two
+cores) per process: in this process, in each of the two Dask workers and in the CLI subprocesses.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+
+import numpy as np
+import pytest
+
+import flexsat as fs
+from flexsat.cli import main
+from flexsat.config import load_config, parse_config
+
+BASE = """\
+[booms]
+modes = 1
+
+[simulation]
+orbits = 0.05
+saves = 21
+rtol = 1e-5
+atol = 1e-7
+solver = "tsit5"
+max_steps = 3000
+
+[montecarlo]
+samples = {samples}
+seed = 7
+chunk_size = {chunk}
+series_saves = 6
+
+[montecarlo.dispersions]
+"booms.tip_mass" = {{ distribution = "normal", mean = 5.0, std = 4.0 }}
+"attitude.rates" = {{ distribution = "normal", mean = 0.0, std = 5e-4 }}
+"booms.log_decrement" = {{ distribution = "lognormal", median = 0.03, sigma = 0.3 }}
+"booms.bending_stiffness" = {{ distribution = "truncated_normal", mean = 5.0, std = 1.0, low = 3.0, high = 7.0 }}
+"attitude.modal_q" = {{ distribution = "uniform", low = 0.0, high = [6.0, 0.0, 0.0, 0.0] }}
+"""
+N = 12
+CHUNKS = (1, 7, 64)
+SUMMARY_FLOATS = (
+    "max_pointing_error",
+    "rms_pointing_error",
+    "max_tip_deflection",
+    "final_libration_amplitude",
+    "t_reached",
+)
+EXACT = ("result", "captured", "failure", "num_steps", "sample")
+PARAMS = (
+    "booms.tip_mass",
+    "attitude.rates",
+    "booms.log_decrement",
+    "booms.bending_stiffness",
+    "attitude.modal_q",
+)
+SERIES = ("pointing_error", "pitch", "yaw", "roll", "tip_deflection")
+
+
+def _toml(samples=N, chunk=7):
+    return BASE.format(samples=samples, chunk=chunk)
+
+
+def _cfg(samples=N, chunk=7):
+    return parse_config(tomllib.loads(_toml(samples, chunk)))
+
+
+def _same(a, b, names):
+    for name in names:
+        # Chunks of another size are other compiled programs (batched reductions may round
+        # differently); the adaptive solves agree to a few ulps of the solution.
+        np.testing.assert_allclose(
+            a[name].values, b[name].values, rtol=1e-10, atol=1e-13, err_msg=name
+        )
+
+
+def _bitwise(a, b, names):
+    for name in names:
+        x, y = np.asarray(a[name].values), np.asarray(b[name].values)
+        if x.dtype.kind == "f":
+            assert np.array_equal(x, y, equal_nan=True), name
+        else:
+            assert np.array_equal(x, y), name
+
+
+@pytest.fixture(scope="module")
+def inprocess(tmp_path_factory):
+    """The same study in chunks of 1, 7 and 64, in this process."""
+    root = tmp_path_factory.mktemp("mc")
+    out = {}
+    for chunk in CHUNKS:
+        out[chunk] = fs.monte_carlo(_cfg(chunk=chunk), root / f"c{chunk}.zarr").load()
+    return root, out
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as c,
+        distributed.Client(c) as client,
+    ):
+        yield client
+
+
+def test_store_layout(inprocess):
+    _, runs = inprocess
+    ds = runs[7]
+    assert ds.attrs["complete"] == 1 and ds.attrs["chunks_done"] == 2
+    assert ds.sizes["sample"] == N and ds.sizes["time"] == 6
+    assert ds["pointing_error"].dims == ("sample", "time")
+    assert ds["attitude.rates"].dims == ("sample", "attitude.rates_component")
+    np.testing.assert_array_equal(ds["sample"].values, np.arange(N))
+    # Coarse series are a subset of the save grid: 0 and the end included.
+    period = float(load_config(None).orbit.period)
+    np.testing.assert_allclose(ds["time"].values[[0, -1]], [0.0, 0.05 * period], rtol=1e-12)
+    # The series is the time history the summaries were taken from.
+    ok = ds["result"].values == 0
+    pe = ds["pointing_error"].values[ok]
+    assert (pe.max(axis=1) <= ds["max_pointing_error"].values[ok] + 1e-15).all()
+    np.testing.assert_allclose(pe[:, 0], ds["pointing_error"].values[ok][:, 0])
+    assert parse_config(tomllib.loads(ds.attrs["config_toml"])).montecarlo == _cfg().montecarlo
+
+
+def test_failed_samples_are_recorded_and_the_run_goes_on(inprocess):
+    _, runs = inprocess
+    ds = runs[7]
+    result, failure = ds["result"].values, ds["failure"].values
+    names = {int(k): v for k, v in ds["result"].attrs["codes"].items()}
+    # The drawn values decide: negative tip masses are invalid, large initial deflections leave
+    # the small-deformation model (event), one sample exhausts max_steps.
+    tip = ds["booms.tip_mass"].values
+    np.testing.assert_array_equal(result == 100, tip < 0)
+    assert {names[c] for c in result[result != 0]} >= {
+        "invalid_parameters",
+        "event_occurred",
+        "max_steps_reached",
+    }
+    for code, text in zip(result, failure):
+        assert (text == "") == (code == 0)
+        if code:
+            assert text.startswith(names[code] + ":")
+    assert "booms.tip_mass" in failure[np.argmax(tip < 0)]
+    assert "max_steps" in failure[np.argmax(result == 1)]
+    assert (result == 0).sum() >= N // 2
+    ok = result == 0
+    assert np.isfinite(ds["max_pointing_error"].values[ok]).all()
+    assert not ds["captured"].values[~ok].any()
+    # Captured iff the final libration stays under the threshold.
+    amp = ds["final_libration_amplitude"].values[ok]
+    np.testing.assert_array_equal(ds["captured"].values[ok], amp < 0.5)
+
+
+def test_reproducible_in_any_chunking_in_process(inprocess):
+    _, runs = inprocess
+    ref = runs[7]
+    for chunk in CHUNKS:
+        _bitwise(runs[chunk], ref, PARAMS + ("result", "captured", "failure"))
+        _same(runs[chunk], ref, SUMMARY_FLOATS + SERIES)
+
+
+def test_reproducible_on_a_two_worker_cluster(inprocess, cluster, tmp_path):
+    _, runs = inprocess
+    assert len(cluster.scheduler_info()["workers"]) == 2
+    for chunk in CHUNKS:
+        ds = fs.monte_carlo(_cfg(chunk=chunk), tmp_path / f"d{chunk}.zarr", client=cluster).load()
+        assert ds.attrs["complete"] == 1
+        # The same program on another process: the very same bits.
+        _bitwise(ds, runs[chunk], PARAMS + EXACT + SUMMARY_FLOATS + SERIES)
+
+
+def test_samples_independent_of_order_and_of_other_dispersions():
+    text = _toml()
+    a = fs.draw_samples(text, np.arange(N))
+    b = fs.draw_samples(text, [9, 2, 5])
+    for path in PARAMS:
+        np.testing.assert_array_equal(b[path], a[path][[9, 2, 5]])
+    fewer = text.replace(
+        '"booms.log_decrement" = { distribution = "lognormal", median = 0.03, sigma = 0.3 }\n', ""
+    )
+    assert fewer != text
+    c = fs.draw_samples(fewer, np.arange(N))
+    assert "booms.log_decrement" not in c
+    np.testing.assert_array_equal(c["booms.tip_mass"], a["booms.tip_mass"])
+    other_seed = fs.draw_samples(text.replace("seed = 7", "seed = 8"), np.arange(N))
+    assert not np.array_equal(other_seed["booms.tip_mass"], a["booms.tip_mass"])
+
+
+def test_distributions():
+    """Moments and bounds of each distribution over 4000 draws (tolerances ~4 sigma)."""
+    table = {
+        "samples": 4000,
+        "dispersions": {
+            "booms.tip_mass": {
+                "distribution": "truncated_normal",
+                "mean": 5.0,
+                "std": 2.0,
+                "low": 4.0,
+                "high": 20.0,
+            },
+            "booms.length": {"distribution": "uniform", "low": 14.0, "high": 16.0},
+            "booms.bending_stiffness": {"distribution": "lognormal", "median": 5.0, "sigma": 0.1},
+            "attitude.rates": {"distribution": "normal", "mean": [0.0, 1e-3, 0.0], "std": 1e-4},
+            "orbit.true_anomaly": {
+                "distribution": "truncated_normal",
+                "mean": 0.0,
+                "std": 1.0,
+                "low": 6.0,
+            },
+        },
+    }
+    cfg = parse_config({"montecarlo": table})
+    text = cfg.to_toml()
+    d = fs.draw_samples(text, np.arange(4000))
+    tip = d["booms.tip_mass"]
+    assert tip.min() >= 4.0 and tip.max() <= 20.0
+    # mean of N(5, 2) truncated to [4, 20]: 5 + 2 phi(-0.5) / (1 - Phi(-0.5)) = 6.0183
+    assert abs(tip.mean() - 6.0183) < 4 * 1.3 / np.sqrt(4000)
+    length = d["booms.length"]
+    assert length.min() >= 14 and length.max() < 16 and abs(length.mean() - 15) < 0.04
+    assert abs(np.median(np.log(d["booms.bending_stiffness"])) - np.log(5.0)) < 0.01
+    assert abs(np.std(np.log(d["booms.bending_stiffness"])) - 0.1) < 0.005
+    rates = d["attitude.rates"]
+    assert rates.shape == (4000, 3)
+    np.testing.assert_allclose(rates.mean(axis=0), [0, 1e-3, 0], atol=1e-5)
+    # Far in the upper tail (truncated at 6 sigma): no cancellation, the values stay above 6.
+    nu = d["orbit.true_anomaly"]
+    assert nu.min() >= 6.0 and nu.mean() < 6.4
+
+
+@pytest.mark.parametrize(
+    "table, text",
+    [
+        ({"samples": 0}, "montecarlo.samples"),
+        ({"sample": 10}, "montecarlo.sample: unknown key"),
+        ({"series_saves": 1}, "montecarlo.series_saves"),
+        (
+            {"dispersions": {"booms.modes": {"distribution": "normal", "mean": 1, "std": 1}}},
+            "cannot disperse 'booms.modes'",
+        ),
+        (
+            {"dispersions": {"hub.mass": {"distribution": "gauss", "mean": 1, "std": 1}}},
+            "hub.mass.distribution",
+        ),
+        ({"dispersions": {"hub.mass": {"distribution": "normal", "mean": 1}}}, "needs std"),
+        (
+            {"dispersions": {"hub.mass": {"distribution": "normal", "mean": 1, "std": -1}}},
+            "std = -1.0: must be > 0",
+        ),
+        (
+            {"dispersions": {"hub.mass": {"distribution": "uniform", "low": 2, "high": 1}}},
+            "low must be <= high",
+        ),
+        (
+            {
+                "dispersions": {
+                    "hub.mass": {"distribution": "truncated_normal", "mean": 1, "std": 1}
+                }
+            },
+            "low and/or high",
+        ),
+    ],
+)
+def test_bad_montecarlo_tables(table, text):
+    with pytest.raises(ValueError, match=None) as err:
+        parse_config({"montecarlo": table})
+    assert text in str(err.value)
+
+
+def test_shape_mismatch_is_reported(tmp_path):
+    cfg = parse_config(
+        {
+            "montecarlo": {
+                "dispersions": {
+                    "attitude.rates": {"distribution": "normal", "mean": [0.0, 0.0], "std": 1.0}
+                }
+            }
+        }
+    )
+    with pytest.raises(ValueError, match="attitude.rates.mean"):
+        fs.monte_carlo(cfg, tmp_path / "x.zarr")
+
+
+def test_config_round_trip_and_unquoted_paths():
+    cfg = _cfg()
+    again = parse_config(tomllib.loads(cfg.to_toml()))
+    assert again.montecarlo == cfg.montecarlo and again.raw == cfg.raw
+    unquoted = parse_config(
+        tomllib.loads(
+            "[montecarlo.dispersions]\n"
+            'booms.tip_mass = { distribution = "uniform", low = 4.0, high = 6.0 }\n'
+        )
+    )
+    assert [d.path for d in unquoted.montecarlo.dispersions] == ["booms.tip_mass"]
+    assert load_config(None).montecarlo is None
+
+
+def test_crash_between_data_and_mark_is_recomputed(inprocess, tmp_path):
+    """A chunk whose data were (partly) written but not marked done is recomputed."""
+    _, runs = inprocess
+    store = tmp_path / "s.zarr"
+    fs.monte_carlo(_cfg(chunk=7), store)
+    os.remove(store / "_progress" / "chunk_000001")
+    import zarr
+
+    g = zarr.open_group(store, mode="r+")
+    g["max_pointing_error"][7:] = 123.0  # a half-written chunk
+    g["pointing_error"][7:9] = -1.0
+    assert fs.open_monte_carlo(store).attrs["complete"] == 0
+    ds = fs.monte_carlo(_cfg(chunk=7), store).load()
+    _bitwise(ds, runs[7], PARAMS + EXACT + SUMMARY_FLOATS + SERIES)
+    with pytest.raises(ValueError, match="different configuration"):
+        fs.monte_carlo(_cfg(chunk=1), store)
+
+
+def _cli(*args, **kw):
+    return subprocess.Popen(
+        [sys.executable, "-m", "flexsat", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,
+    )
+
+
+def test_kill_9_then_resume_equals_an_uninterrupted_run(inprocess, tmp_path):
+    """SIGKILL a CLI run mid-way; the same command resumes; the store equals a clean run's."""
+    samples = 40
+    path = tmp_path / "k.toml"
+    path.write_text(_toml(samples=samples, chunk=1))
+    store = tmp_path / "k.zarr"
+    args = ("montecarlo", str(path), "--out", str(store), "--no-progress")
+    proc = _cli(*args)
+    progress = store / "_progress"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if progress.is_dir() and len(list(progress.glob("chunk_*"))) >= 3:
+            break
+        time.sleep(0.002)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.read()
+    done = len(list(progress.glob("chunk_*")))
+    assert 3 <= done < samples, done
+    assert fs.open_monte_carlo(store).attrs["complete"] == 0
+
+    proc = _cli(*args)
+    out, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    assert f"{samples} of {samples} done" in out
+    resumed = fs.open_monte_carlo(store).load()
+    assert resumed.attrs["complete"] == 1
+
+    clean = fs.monte_carlo(_cfg(samples=samples, chunk=1), tmp_path / "clean.zarr").load()
+    _bitwise(resumed, clean, PARAMS + EXACT + SUMMARY_FLOATS + SERIES)
+    # and the first 12 samples are those of the 12-sample study
+    first = resumed.isel(sample=slice(0, N))
+    _bitwise(first, inprocess[1][1], PARAMS + EXACT[:-1] + SUMMARY_FLOATS + SERIES)
+
+
+def test_report_cli(inprocess, tmp_path, capsys):
+    root, runs = inprocess
+    store = root / "c7.zarr"
+    plot = tmp_path / "r.png"
+    assert main(["report", str(store), "--plot", str(plot)]) == 0
+    out = capsys.readouterr().out
+    ds = runs[7]
+    n_cap = int(ds["captured"].values.sum())
+    assert f"captured     {n_cap} of {N}" in out
+    assert "max_tip_deflection" in out and "p95" in out
+    assert plot.stat().st_size > 10_000
+    assert main(["report", str(store), "--json", "--no-plot"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["failed"] == int((ds["result"].values != 0).sum())
+    ok = ds["result"].values == 0
+    mpe = np.degrees(ds["max_pointing_error"].values[ok])
+    np.testing.assert_allclose(
+        summary["statistics"]["max_pointing_error"]["p50"], np.median(mpe), rtol=1e-12
+    )
+    assert main(["report", str(tmp_path / "none.zarr")]) == 2
+    assert "not found" in capsys.readouterr().err
+
+
+def test_cli_errors(tmp_path, capsys):
+    path = tmp_path / "c.toml"
+    path.write_text("[booms]\nmodes = 1\n")
+    assert main(["montecarlo", str(path), "--out", str(tmp_path / "s.zarr")]) == 2
+    assert "[montecarlo] table" in capsys.readouterr().err
+    path.write_text(_toml())
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "file").write_text("x")
+    assert main(["montecarlo", str(path), "--out", str(tmp_path / "junk")]) == 2
+    assert "not a flexsat Monte Carlo store" in capsys.readouterr().err
