@@ -24,7 +24,7 @@ from ._design import DesignProblem as DesignProblem
 from ._design import DesignResult as DesignResult
 from ._design import design as design
 from ._design import design_problem as design_problem
-from ._design import evaluate as evaluate_design
+from ._design import evaluate as evaluate_design  # noqa: F401 (public re-export)
 from ._dynamics import NoTorque as NoTorque
 from ._dynamics import Params as Params
 from ._dynamics import State as State
@@ -73,7 +73,7 @@ from ._satellite import Booms as Booms
 from ._satellite import Hub as Hub
 from ._satellite import Satellite as Satellite
 from ._satellite import boom_geometry as boom_geometry
-from ._sensitivity import OUTPUTS as SENSITIVITY_OUTPUTS
+from ._sensitivity import OUTPUTS as SENSITIVITY_OUTPUTS  # noqa: F401 (public re-export)
 from ._sensitivity import Sensitivity as Sensitivity
 from ._sensitivity import natural_frequencies as natural_frequencies
 from ._sensitivity import rms_pointing as rms_pointing

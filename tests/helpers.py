@@ -42,4 +42,4 @@ def tree_allclose(x, y, rtol=1e-10, atol=0.0):
     )
 
 
-__all__ = ["default_like", "central_difference", "rel_err", "tree_allclose", "jnp"]
+__all__ = ["central_difference", "default_like", "jnp", "rel_err", "tree_allclose"]

@@ -404,7 +404,7 @@ def test_linearize_predicts_small_motions_of_the_nonlinear_model():
         fs.Booms(15.0, 0.3, 5.0, 5.0, 0.0, [0.0, 0.5], 0.05, 1),
     )
     orbit = fs.Orbit()
-    a_mat, eq = fs.linearize(sat, orbit)
+    a_mat, _eq = fs.linearize(sat, orbit)
     big_n = 4
     q0 = np.zeros(big_n)
     q0[0] = 1e-3
