@@ -27,7 +27,6 @@ ill-conditioning of a pure penalty; the multipliers say which constraints are ac
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import diffrax
 import equinox as eqx
@@ -37,6 +36,7 @@ import numpy as np
 import optax
 
 from ._coefficients import coefficients
+from ._fit import _optimizer
 from ._observables import observables
 from ._parameters import (
     get_vector,
@@ -181,15 +181,6 @@ def _lagrangian(z, transform, problem: DesignProblem, f0, lam, rho):
     g = problem.constraints(x)
     pen = jnp.sum(jnp.maximum(0.0, lam + rho * g) ** 2 - lam**2) / (2.0 * rho)
     return f + pen
-
-
-@functools.cache
-def _optimizer(name: str, learning_rate: float):
-    if name == "lbfgs":
-        return optax.lbfgs()
-    if name == "adam":
-        return optax.adam(learning_rate)
-    raise ValueError(f"optimizer = {name!r}: must be 'lbfgs' or 'adam'")
 
 
 @eqx.filter_jit
