@@ -33,10 +33,9 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from ._coefficients import coefficients
-from ._fit import _optimizer
+from ._fit import _optimizer, _optimizer_step
 from ._observables import observables
 from ._parameters import (
     get_vector,
@@ -188,13 +187,7 @@ def _step(opt, z, state, transform, problem, f0, lam, rho, is_lbfgs):
     def f(zz):
         return _lagrangian(zz, transform, problem, f0, lam, rho)
 
-    if is_lbfgs:
-        value, grad = optax.value_and_grad_from_state(f)(z, state=state)
-        updates, state = opt.update(grad, state, z, value=value, grad=grad, value_fn=f)
-    else:
-        value, grad = jax.value_and_grad(f)(z)
-        updates, state = opt.update(grad, state, z)
-    return optax.apply_updates(z, updates), state, value, grad
+    return _optimizer_step(opt, z, state, f, is_lbfgs)
 
 
 @eqx.filter_jit

@@ -269,11 +269,8 @@ def _optimizer(name: str, learning_rate: float):
     raise ValueError(f"optimizer = {name!r}: must be 'lbfgs' or 'adam'")
 
 
-@eqx.filter_jit
-def _step(opt, z, state, transform, model, params, obs, t_end, settings, is_lbfgs):
-    def f(zz):
-        return _loss_z(zz, transform, model, params, obs, t_end, settings)
-
+def _optimizer_step(opt, z, state, f, is_lbfgs):
+    """One optax update of z on the scalar function f (L-BFGS needs value and value_fn too)."""
     if is_lbfgs:
         value, grad = optax.value_and_grad_from_state(f)(z, state=state)
         updates, state = opt.update(grad, state, z, value=value, grad=grad, value_fn=f)
@@ -281,6 +278,14 @@ def _step(opt, z, state, transform, model, params, obs, t_end, settings, is_lbfg
         value, grad = jax.value_and_grad(f)(z)
         updates, state = opt.update(grad, state, z)
     return optax.apply_updates(z, updates), state, value, grad
+
+
+@eqx.filter_jit
+def _step(opt, z, state, transform, model, params, obs, t_end, settings, is_lbfgs):
+    def f(zz):
+        return _loss_z(zz, transform, model, params, obs, t_end, settings)
+
+    return _optimizer_step(opt, z, state, f, is_lbfgs)
 
 
 @eqx.filter_jit
