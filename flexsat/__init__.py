@@ -25,6 +25,7 @@ from ._design import DesignResult as DesignResult
 from ._design import design as design
 from ._design import design_problem as design_problem
 from ._design import evaluate as evaluate_design  # noqa: F401 (public re-export)
+from ._dynamics import Load as Load
 from ._dynamics import NoTorque as NoTorque
 from ._dynamics import Params as Params
 from ._dynamics import State as State

@@ -19,7 +19,9 @@ the geometric stiffness of the foreshortening (seed (2.21)-(2.22)), K q the elas
 body axes. These are exact Lagrange equations of the second-order energies, so the Jacobi
 integral is conserved exactly on circular orbits without damping.
 
-State vector y (flat, float64): [quaternion (4), w (3), q (N), q' (N), true anomaly nu (1)].
+State vector y (flat, float64): [quaternion (4), w (3), q (N), q' (N), true anomaly nu (1),
+auxiliary states of the loads (M)]. M = 0 unless an environment or controller model with states
+of its own (a boom's thermal lag, say) is switched on; see ``Load``.
 
 The hot path (``accelerations``) contracts the precomputed tensors once (Theta2 . q), solves the
 (3+N) system by its block structure (constant A^-1, a 3x3 Schur complement inverted in closed
@@ -39,22 +41,34 @@ from ._orbit import Orbit
 
 class State(eqx.Module):
     """A view of the flat state vector. `quaternion` (4,), `omega` (3,) inertial body rates
-    (rad/s, body axes), `q` (N,) modal coordinates (m), `qdot` (N,), `true_anomaly` (rad)."""
+    (rad/s, body axes), `q` (N,) modal coordinates (m), `qdot` (N,), `true_anomaly` (rad),
+    `aux` (M,) the loads' auxiliary states (empty by default)."""
 
     quaternion: jax.Array
     omega: jax.Array
     q: jax.Array
     qdot: jax.Array
     true_anomaly: jax.Array
+    aux: jax.Array | None = None
 
 
 def split_state(y, n_coordinates: int) -> State:
     big_n = n_coordinates
-    return State(y[0:4], y[4:7], y[7 : 7 + big_n], y[7 + big_n : 7 + 2 * big_n], y[7 + 2 * big_n])
+    return State(
+        y[0:4],
+        y[4:7],
+        y[7 : 7 + big_n],
+        y[7 + big_n : 7 + 2 * big_n],
+        y[7 + 2 * big_n],
+        y[8 + 2 * big_n :],
+    )
 
 
 def join_state(s: State):
-    return jnp.concatenate([s.quaternion, s.omega, s.q, s.qdot, jnp.atleast_1d(s.true_anomaly)])
+    aux = jnp.zeros(0, s.omega.dtype) if s.aux is None else s.aux
+    return jnp.concatenate(
+        [s.quaternion, s.omega, s.q, s.qdot, jnp.atleast_1d(s.true_anomaly), aux]
+    )
 
 
 class NoTorque(eqx.Module):
@@ -62,6 +76,57 @@ class NoTorque(eqx.Module):
 
     def __call__(self, t, state: State, dcm, coeffs):
         return jnp.zeros(3, state.omega.dtype)
+
+
+class Load(eqx.Module):
+    """Base class of the optional external-load models (environment torques, generalized forces
+    on the bending coordinates, controllers with states of their own).
+
+    A load contributes a torque (N m, body axes) to the attitude equation and a generalized
+    force (N, per modal coordinate) to the bending equations, and may carry `n_aux` auxiliary
+    states of its own (appended to the state vector after the true anomaly, in the order of
+    ``Params.loads``) with their time derivatives. Subclasses implement ``__call__`` and, when
+    `n_aux` > 0, ``initial_aux``. Everything must be pure JAX (jit-, vmap- and grad-friendly).
+    """
+
+    n_aux = 0  # class attribute: number of auxiliary states
+
+    def initial_aux(self, coeffs, orbit):
+        """The auxiliary states at t = 0, shape (n_aux,)."""
+        return jnp.zeros(self.n_aux)
+
+    def __call__(self, t, state: State, aux, dcm, coeffs, orbit):
+        """**Returns:** `(torque (3,), generalized_force (N,), aux_dot (n_aux,))`."""
+        raise NotImplementedError
+
+
+def loads_n_aux(loads) -> int:
+    """Total number of auxiliary states of a tuple of loads."""
+    return sum(int(load.n_aux) for load in loads)
+
+
+def loads_initial_aux(loads, coeffs, orbit):
+    """The concatenated initial auxiliary states of a tuple of loads, shape (M,)."""
+    parts = [jnp.asarray(load.initial_aux(coeffs, orbit), float).reshape(-1) for load in loads]
+    return jnp.concatenate(parts) if parts else jnp.zeros(0)
+
+
+def _apply_loads(loads, t, s: State, dcm, c, orbit):
+    """Sum of the loads' torques and generalized forces, and their aux-state derivatives."""
+    torque = jnp.zeros(3, s.omega.dtype)
+    fq = jnp.zeros_like(s.q)
+    aux_dots = []
+    start = 0
+    for load in loads:
+        m = int(load.n_aux)
+        aux = s.aux[start : start + m]
+        tq, f, ad = load(t, s, aux, dcm, c, orbit)
+        torque = torque + tq
+        fq = fq + f
+        aux_dots.append(jnp.asarray(ad, float).reshape(m))
+        start += m
+    aux_dot = jnp.concatenate(aux_dots) if aux_dots else jnp.zeros(0, s.omega.dtype)
+    return torque, fq, aux_dot
 
 
 def inertia_tensor(c: Coefficients, q):
@@ -152,11 +217,13 @@ def solve_accelerations(c: Coefficients, f_w, f_q, th, g):
 
 
 class Params(eqx.Module):
-    """Everything the vector field needs: coefficients, orbit and torque law."""
+    """Everything the vector field needs: coefficients, orbit, torque law and optional loads
+    (a tuple of ``Load``; their auxiliary states follow the true anomaly in the state)."""
 
     coeffs: Coefficients
     orbit: Orbit
     torque_law: eqx.Module
+    loads: tuple = ()
 
 
 def vector_field(t, y, params: Params):
@@ -168,10 +235,17 @@ def vector_field(t, y, params: Params):
     k = dcm[:, 2]
     w_rel = s.omega - nudot * dcm[:, 1]
     torque = params.torque_law(t, s, dcm, c)
+    if params.loads:
+        load_torque, load_fq, aux_dot = _apply_loads(params.loads, t, s, dcm, c, params.orbit)
+        torque = torque + load_torque
     f_w, f_q, th, g = forces(c, s.omega, s.q, s.qdot, k, mu_r3, torque)
+    parts = []
+    if params.loads:
+        f_q = f_q + load_fq
+        parts = [aux_dot]
     wdot, qdd = solve_accelerations(c, f_w, f_q, th, g)
     return jnp.concatenate(
-        [quat_rate(s.quaternion, w_rel), wdot, s.qdot, qdd, jnp.atleast_1d(nudot)]
+        [quat_rate(s.quaternion, w_rel), wdot, s.qdot, qdd, jnp.atleast_1d(nudot), *parts]
     )
 
 

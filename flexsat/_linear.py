@@ -44,7 +44,15 @@ def _rotvec_quat(v):
 
 
 def _circular(orbit: Orbit) -> Orbit:
-    return Orbit(orbit.mu, orbit.semi_major_axis, jnp.zeros_like(orbit.eccentricity), 0.0)
+    return Orbit(
+        orbit.mu,
+        orbit.semi_major_axis,
+        jnp.zeros_like(orbit.eccentricity),
+        0.0,
+        inclination=orbit.inclination,
+        raan=orbit.raan,
+        arg_perigee=orbit.arg_perigee,
+    )
 
 
 def _static_residual(x, coeffs: Coefficients, n_rate, quat_nom):

@@ -28,18 +28,27 @@ class Orbit(eqx.Module):
     - `semi_major_axis`: a (m), > 0; the perigee a (1 - e) must lie above ``EARTH_RADIUS``.
     - `eccentricity`: e in [0, 1).
     - `true_anomaly`: initial true anomaly nu0 (rad).
+    - `inclination`, `raan`, `arg_perigee`: orientation of the orbit in the Earth-centred
+      inertial frame (rad; i in [0, pi]). They matter only to the environment models (sun,
+      atmosphere, magnetic field); the gravity-gradient dynamics do not depend on them.
     """
 
     mu: jax.Array = eqx.field(converter=_as_float_array, default=EARTH_MU)
     semi_major_axis: jax.Array = eqx.field(converter=_as_float_array, default=7178137.0)
     eccentricity: jax.Array = eqx.field(converter=_as_float_array, default=0.0)
     true_anomaly: jax.Array = eqx.field(converter=_as_float_array, default=0.0)
+    inclination: jax.Array = eqx.field(converter=_as_float_array, default=0.0)
+    raan: jax.Array = eqx.field(converter=_as_float_array, default=0.0)
+    arg_perigee: jax.Array = eqx.field(converter=_as_float_array, default=0.0)
 
     def __check_init__(self):
         check_range("orbit.mu", self.mu, gt=0)
         check_range("orbit.semi_major_axis", self.semi_major_axis, gt=0)
         check_range("orbit.eccentricity", self.eccentricity, ge=0, lt=1)
         check_range("orbit.true_anomaly", self.true_anomaly)
+        check_range("orbit.inclination", self.inclination, ge=0, le=float(jnp.pi))
+        check_range("orbit.raan", self.raan)
+        check_range("orbit.arg_perigee", self.arg_perigee)
         a, e = _concrete(self.semi_major_axis), _concrete(self.eccentricity)
         if a is not None and e is not None and a * (1 - e) <= EARTH_RADIUS:
             raise ValueError(
@@ -69,3 +78,35 @@ class Orbit(eqx.Module):
         """nu'(nu) (rad/s)."""
         p = self.semi_latus_rectum
         return jnp.sqrt(self.mu / p**3) * (1.0 + self.eccentricity * jnp.cos(nu)) ** 2
+
+    def perifocal_to_inertial(self):
+        """The (3, 3) rotation R3(-RAAN) R1(-i) R3(-argp): perifocal components to ECI."""
+        co, so = jnp.cos(self.raan), jnp.sin(self.raan)
+        ci, si = jnp.cos(self.inclination), jnp.sin(self.inclination)
+        cw, sw = jnp.cos(self.arg_perigee), jnp.sin(self.arg_perigee)
+        return jnp.array(
+            [
+                [co * cw - so * sw * ci, -co * sw - so * cw * ci, so * si],
+                [so * cw + co * sw * ci, -so * sw + co * cw * ci, -co * si],
+                [sw * si, cw * si, ci],
+            ]
+        )
+
+    def frame(self, nu):
+        """The orbital frame in the Earth-centred inertial frame at true anomaly nu.
+
+        **Returns:** `(r, v, z)`: position (m) and velocity (m/s) of the centre of mass in ECI,
+        and `z` (3, 3) whose columns are z1 (along track), z2 (orbit normal), z3 (radial) in ECI
+        components, so that v_eci = z @ v_orbital.
+        """
+        rot = self.perifocal_to_inertial()
+        r = self.radius(nu)
+        p = self.semi_latus_rectum
+        e = self.eccentricity
+        c, s = jnp.cos(nu), jnp.sin(nu)
+        radial = rot @ jnp.stack([c, s, jnp.zeros_like(c)])
+        normal = rot[:, 2]
+        along = jnp.cross(normal, radial)
+        vscale = jnp.sqrt(self.mu / p)
+        vel = rot @ jnp.stack([-vscale * s, vscale * (e + c), jnp.zeros_like(c)])
+        return r * radial, vel, jnp.stack([along, normal, radial], axis=1)

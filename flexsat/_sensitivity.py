@@ -46,7 +46,15 @@ OUTPUTS = ("frequencies", "tip_deflection", "rms_pointing")
 
 
 def _circular(orbit: Orbit) -> Orbit:
-    return Orbit(orbit.mu, orbit.semi_major_axis, jnp.zeros_like(orbit.eccentricity), 0.0)
+    return Orbit(
+        orbit.mu,
+        orbit.semi_major_axis,
+        jnp.zeros_like(orbit.eccentricity),
+        0.0,
+        inclination=orbit.inclination,
+        raan=orbit.raan,
+        arg_perigee=orbit.arg_perigee,
+    )
 
 
 def smooth_state_matrix(sat, orbit, orientation: str = "along_track"):

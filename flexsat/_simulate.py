@@ -23,6 +23,7 @@ from ._dynamics import (
     coupling_matrix,
     inertia_tensor,
     jacobi_integral,
+    loads_initial_aux,
     mass_matrix,
     split_state,
     tip_positions,
@@ -112,6 +113,7 @@ def solve(
     solver: str = "dopri8",
     max_steps: int = 500_000,
     torque_law=None,
+    loads=(),
     adjoint=None,
     progress: bool = False,
 ):
@@ -129,17 +131,22 @@ def solve(
     - `max_steps`: step budget (static).
     - `torque_law`: callable Module ``(t, state, dcm, coeffs) -> torque (3,)`` in N m, body axes;
       ``None`` for no control torque.
+    - `loads`: a tuple of ``flexsat.Load`` models (environment, controllers with states); their
+      auxiliary states are appended to the state after the true anomaly.
     - `adjoint`: a diffrax adjoint; default ``RecursiveCheckpointAdjoint`` (checkpointed reverse
       mode).
 
-    **Returns:** `(ys, result, num_steps)`: states (len(ts), 7 + 8n), diffrax's ``RESULTS`` code
+    **Returns:** `(ys, result, num_steps)`: states (len(ts), 8 + 8n + M), diffrax's ``RESULTS`` code
     and the number of steps taken. Unreached saves are ``inf``.
     """
     if solver not in SOLVERS:
         raise ValueError(f"simulation.solver = {solver!r}: must be one of {', '.join(SOLVERS)}")
     coeffs = coefficients(sat)
-    params = Params(coeffs, orbit, NoTorque() if torque_law is None else torque_law)
+    loads = tuple(loads)
+    params = Params(coeffs, orbit, NoTorque() if torque_law is None else torque_law, loads)
     y0 = initial_state(sat, orbit, ic)
+    if loads:
+        y0 = jnp.concatenate([y0, loads_initial_aux(loads, coeffs, orbit)])
     ts = jnp.asarray(ts, float)
     if solver in IMPLICIT_SOLVERS:
         root = diffrax.VeryChord(rtol=rtol * 1e-2, atol=atol * 1e-2)
@@ -204,7 +211,7 @@ class Trajectory(eqx.Module):
     `modal_qdot` (T, 4n) (m/s), `tip_position` (T, 2, 3) body axes relative to the hub's centre
     of mass (m), `tip_deflection` (T, 2, 3) the same minus the undeformed tip, `jacobi` (T,) the
     orbiting-frame energy (J; NaN on elliptic orbits, where it is not defined),
-    `true_anomaly` (T,) (rad), `num_steps`, the solver settings and the inputs.
+    `true_anomaly` (T,) (rad), `aux` (T, M) the loads' auxiliary states, `num_steps`, the solver settings and the inputs.
     """
 
     time: np.ndarray
@@ -220,6 +227,7 @@ class Trajectory(eqx.Module):
     tip_deflection: np.ndarray
     jacobi: np.ndarray
     true_anomaly: np.ndarray
+    aux: np.ndarray
     num_steps: int
     rtol: float
     atol: float
@@ -308,6 +316,7 @@ def simulate(
     solver: str = "dopri8",
     max_steps: int = 500_000,
     torque_law=None,
+    loads=(),
     progress: bool = False,
     config_toml: str = "",
 ) -> Trajectory:
@@ -320,7 +329,7 @@ def simulate(
     - `duration_s` or `orbits`: length of the run (s, or orbital periods); exactly one (default
       one orbit).
     - `saves`: number of equally spaced output times (>= 2), including 0 and the end.
-    - `rtol`, `atol`, `solver`, `max_steps`, `torque_law`: see ``solve``.
+    - `rtol`, `atol`, `solver`, `max_steps`, `torque_law`, `loads`: see ``solve``.
     - `progress`: show a progress bar.
 
     **Returns:** a ``Trajectory``.
@@ -350,6 +359,7 @@ def simulate(
         solver=solver,
         max_steps=int(max_steps),
         torque_law=torque_law,
+        loads=tuple(loads),
         progress=progress,
     )
     ys = np.asarray(ys)
@@ -388,7 +398,8 @@ def simulate(
         tip_position=tips,
         tip_deflection=tips - undeformed[None],
         jacobi=np.asarray(jac),
-        true_anomaly=ys[:, -1],
+        true_anomaly=ys[:, 7 + 2 * big_n],
+        aux=ys[:, 8 + 2 * big_n :],
         num_steps=int(num_steps),
         rtol=float(rtol),
         atol=float(atol),

@@ -55,6 +55,9 @@ mu = 3.986004418e14             # gravitational parameter (m^3/s^2), > 0 (Earth)
 semi_major_axis = 7178137.0     # a (m); perigee a (1 - e) above the Earth's radius (800 km altitude)
 eccentricity = 0.0              # e in [0, 1)
 true_anomaly = 0.0              # initial true anomaly nu0 (rad)
+inclination = 0.0               # i (rad), in [0, pi]; with raan and arg_perigee only the environment models use it
+raan = 0.0                      # right ascension of the ascending node (rad)
+arg_perigee = 0.0               # argument of perigee (rad)
 
 [attitude]
 orientation = "along_track"     # nominal attitude: "along_track" (x3 = local vertical) or "radial" (x1 = local vertical)
@@ -94,6 +97,9 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "semi_major_axis": "number",
         "eccentricity": "number",
         "true_anomaly": "number",
+        "inclination": "number",
+        "raan": "number",
+        "arg_perigee": "number",
     },
     "attitude": {
         "orientation": "str",
@@ -331,7 +337,15 @@ def parse_config(data: dict) -> Config:
             mode_shape=bm["mode_shape"],
         ),
     )
-    orbit = Orbit(orb["mu"], orb["semi_major_axis"], orb["eccentricity"], orb["true_anomaly"])
+    orbit = Orbit(
+        orb["mu"],
+        orb["semi_major_axis"],
+        orb["eccentricity"],
+        orb["true_anomaly"],
+        inclination=orb["inclination"],
+        raan=orb["raan"],
+        arg_perigee=orb["arg_perigee"],
+    )
     initial = InitialConditions(
         angles=att["angles"],
         rates=att["rates"],
@@ -434,6 +448,9 @@ def config_from_models(
             "semi_major_axis": _floats(orbit.semi_major_axis),
             "eccentricity": _floats(orbit.eccentricity),
             "true_anomaly": _floats(orbit.true_anomaly),
+            "inclination": _floats(orbit.inclination),
+            "raan": _floats(orbit.raan),
+            "arg_perigee": _floats(orbit.arg_perigee),
         },
         "attitude": attitude,
         "simulation": {k: v for k, v in simulation.items() if v is not None},

@@ -301,6 +301,7 @@ def test_dataset_without_config_text(tmp_path):
         tip_deflection=tips,
         jacobi=np.full(n_t, np.nan),
         true_anomaly=np.zeros(n_t),
+        aux=np.zeros((n_t, 0)),
         num_steps=7,
         rtol=1e-7,
         atol=1e-9,
