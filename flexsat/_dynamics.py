@@ -78,6 +78,15 @@ class NoTorque(eqx.Module):
         return jnp.zeros(3, state.omega.dtype)
 
 
+class SumTorque(eqx.Module):
+    """The sum of several torque laws ``(t, state, dcm, coeffs) -> torque (3,)``."""
+
+    laws: tuple
+
+    def __call__(self, t, state: State, dcm, coeffs):
+        return sum((law(t, state, dcm, coeffs) for law in self.laws), jnp.zeros(3))
+
+
 class Load(eqx.Module):
     """Base class of the optional external-load models (environment torques, generalized forces
     on the bending coordinates, controllers with states of their own).

@@ -136,6 +136,40 @@ _SCHEMA: dict[str, dict[str, str]] = {
 
 _OPTIONAL_TABLES = ("design",)
 
+# Optional model tables (issue 5: environment and control models, off unless their table is
+# given). Each entry maps a table name to a builder ``(table: dict, satellite, orbit) -> model``;
+# "load" builders return a ``flexsat.Load`` (added to ``Config.loads``), "torque" builders a
+# torque law (summed into ``Config.torque_law``). The built-in ones are registered in
+# ``_register_builtin_tables`` (one line per model module, each exporting its TOML schema and
+# builder); ``register_model_table`` adds a table's keys to ``_SCHEMA``.
+_LOAD_TABLES: dict[str, Any] = {}
+_TORQUE_TABLES: dict[str, Any] = {}
+
+
+def register_model_table(name: str, schema: dict[str, str], builder, kind: str = "load") -> None:
+    """Register an optional model table ``[name]`` with its key kinds and model builder."""
+    if kind not in ("load", "torque"):
+        raise ValueError(f"kind = {kind!r}: must be 'load' or 'torque'")
+    _SCHEMA[name] = dict(schema)
+    if name not in _OPTIONAL_TABLES_LIST:
+        _OPTIONAL_TABLES_LIST.append(name)
+    (_LOAD_TABLES if kind == "load" else _TORQUE_TABLES)[name] = builder
+
+
+_OPTIONAL_TABLES_LIST = list(_OPTIONAL_TABLES)
+_BUILTIN_REGISTERED = False
+
+
+def _register_builtin_tables() -> None:
+    """Register the optional model tables of flexsat's own environment and control modules."""
+    global _BUILTIN_REGISTERED
+    if _BUILTIN_REGISTERED:
+        return
+    _BUILTIN_REGISTERED = True
+    # One line per model module, e.g.:
+    # from . import _thermal; register_model_table("thermal", _thermal.TABLE, _thermal.from_table)
+
+
 DESIGN_TOML_EXAMPLE = """\
 [design]                        # optional: `flexsat design` (gradient-based boom sizing)
 variables = ["length", "tip_mass"]   # of length, tip_mass, bending_stiffness, mount_angle
@@ -210,6 +244,7 @@ def _normalise(name: str, kind: str, v):
 
 def _merge(data: dict) -> dict[str, dict[str, Any]]:
     """Defaults overlaid with ``data``, after checking table and key names and TOML types."""
+    _register_builtin_tables()
     if not isinstance(data, dict):
         got = type(data).__name__
         raise ValueError(f"config: expected a table of tables, got {got}")  # noqa: TRY004
@@ -229,7 +264,7 @@ def _merge(data: dict) -> dict[str, dict[str, Any]]:
                 )
     merged: dict[str, dict[str, Any]] = {}
     for table, kinds in _SCHEMA.items():
-        if table in _OPTIONAL_TABLES and table not in data:
+        if table in _OPTIONAL_TABLES_LIST and table not in data:
             continue
         given = data.get(table, {})
         body = {k: v for k, v in _DEFAULTS.get(table, {}).items() if k in kinds}
@@ -260,6 +295,8 @@ class Config:
       writes).
     - `montecarlo`: the ``[montecarlo]`` settings (``flexsat.MonteCarloSettings``), or ``None``
       when the file has no such table.
+    - `loads`: the ``flexsat.Load`` models of the optional environment tables (empty: none).
+    - `torque_law`: the control torque law of the optional control tables, or ``None``.
     """
 
     satellite: Satellite
@@ -275,6 +312,8 @@ class Config:
     raw: dict
     design: dict | None = None
     montecarlo: MonteCarloSettings | None = None
+    loads: tuple = ()
+    torque_law: Any = None
 
     @property
     def orientation(self) -> str:
@@ -297,6 +336,8 @@ class Config:
             "atol": self.atol,
             "solver": self.solver,
             "max_steps": self.max_steps,
+            "torque_law": self.torque_law,
+            "loads": self.loads,
             "config_toml": self.to_toml(),
         }
 
@@ -366,6 +407,19 @@ def parse_config(data: dict) -> Config:
         solver=sim["solver"],
         max_steps=sim["max_steps"],
     )
+    loads = tuple(
+        build(raw[name], satellite, orbit) for name, build in _LOAD_TABLES.items() if name in raw
+    )
+    laws = [
+        build(raw[name], satellite, orbit) for name, build in _TORQUE_TABLES.items() if name in raw
+    ]
+    torque_law = None
+    if len(laws) == 1:
+        torque_law = laws[0]
+    elif laws:
+        from ._dynamics import SumTorque
+
+        torque_law = SumTorque(tuple(laws))
     return Config(
         satellite=satellite,
         orbit=orbit,
@@ -380,6 +434,8 @@ def parse_config(data: dict) -> Config:
         raw=raw,
         design=raw.get("design"),
         montecarlo=montecarlo,
+        loads=loads,
+        torque_law=torque_law,
     )
 
 
