@@ -25,6 +25,14 @@ acceleration of the reference point and "balances" it against the gravity terms 
 the displacement of the centre of mass (end of seed section 2), which to this order is the same
 thing written in other variables.
 
+Non-ideal attachment (``Booms.root_stiffness``, issue 5 item 1): with rotational root springs
+k_r and dashpots c_r the shapes of each bending plane are those of the boom on its spring
+(``_spring_modes``), with phi_a'(0) != 0; nothing above assumes a zero root slope (the
+foreshortening integral runs from the root, so it carries the rigid rotation about the hinge and
+its gravity-gradient and centrifugal stiffness), but the integrals become per plane. The spring
+adds (k_r / L^2) phi'(0) phi'(0)^T to the stiffness and the dashpot (c_r / L^2) phi'(0) phi'(0)^T
+to the damping of each boom's coordinates of that plane.
+
 Modal integrals (2.10) by Gauss-Legendre quadrature on [0, 1]; the double integrals reduce to
 single ones: int_0^1 ds int_0^s f = int_0^1 (1 - s) f ds, int_0^1 s ds int_0^s f =
 int_0^1 (1 - s^2)/2 f ds. Everything here runs once per parameter set, outside the force
@@ -39,7 +47,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._modes import gauss_legendre, mode_functions, mode_roots
-from ._satellite import Satellite, boom_geometry
+from ._satellite import Booms, Satellite, boom_geometry
+from ._spring_modes import spring_mode_functions
 
 
 class ModalIntegrals(eqx.Module):
@@ -68,6 +77,11 @@ def modal_integrals(mode_shape: str, n: int, mass_ratio, n_quad: int = 64) -> Mo
     phi, d1, d2, _ = mode_functions(
         mode_shape, n, mass_ratio, jnp.concatenate([s, jnp.ones((1,))]), n_quad
     )
+    return _integrals_from_shapes(phi, d1, d2, s, w)
+
+
+def _integrals_from_shapes(phi, d1, d2, s, w) -> ModalIntegrals:
+    """The integrals of shapes sampled at the quadrature nodes ``s`` and, last, at the tip."""
     tip = phi[:, -1:]
     phi, d1, d2 = phi[:, :-1], d1[:, :-1], d2[:, :-1]
     pp = jnp.einsum("am,bm,m->abm", d1, d1, w)  # phi_a' phi_b' w at the nodes
@@ -84,6 +98,43 @@ def modal_integrals(mode_shape: str, n: int, mass_ratio, n_quad: int = 64) -> Mo
     )
 
 
+def plane_integrals(booms: Booms, n_quad: int = 64):
+    """The modal integrals of each bending plane (they differ when the root springs do).
+
+    **Arguments:**
+
+    - `booms`: the booms; clamped roots, or rotational root springs (``root_stiffness``), whose
+      dimensionless stiffness kappa = k_r L / EJ of each plane selects its mode shapes
+      (``_spring_modes``).
+    - `n_quad`: Gauss-Legendre points.
+
+    **Returns:** `(planes, cross, root_slope)`: `planes` a ``ModalIntegrals`` whose leaves have a
+    leading axis [in-plane, out-of-plane]; `cross` (2, 2, n, n) = int phi_a^p phi_b^q ds between
+    the planes' shapes (the in-plane and out-of-plane bending of one boom share its mass);
+    `root_slope` (2, n) = phi_a'(0) of each plane (zero for a clamped root).
+    """
+    n = booms.n_modes
+    if not booms.root_springs:
+        ints = modal_integrals(booms.mode_shape, n, booms.mass_ratio, n_quad)
+        planes = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), ints)
+        cross = jnp.broadcast_to(ints.A_star, (2, 2, n, n))
+        return planes, cross, jnp.zeros((2, n))
+    s, w = gauss_legendre(n_quad)
+    s, w = jnp.asarray(s), jnp.asarray(w)
+    kappa = booms.root_stiffness_planes * booms.length / booms.bending_stiffness
+    nodes = jnp.concatenate([s, jnp.ones((1,)), jnp.zeros((1,))])  # quadrature, tip, root
+
+    def shapes(k):
+        return spring_mode_functions(booms.mode_shape, n, booms.mass_ratio, k, nodes, n_quad)
+
+    phi, d1, d2, _ = jax.vmap(shapes)(kappa)  # (2, n, n_quad + 2)
+    planes = jax.vmap(_integrals_from_shapes, in_axes=(0, 0, 0, None, None))(
+        phi[..., :-1], d1[..., :-1], d2[..., :-1], s, w
+    )
+    cross = jnp.einsum("pam,qbm,m->pqab", phi[..., :-2], phi[..., :-2], w)
+    return planes, cross, d1[..., -1]
+
+
 class Coefficients(eqx.Module):
     """Constant tensors of the (4n+3)-DOF equations, about the deformed satellite's centre of mass.
 
@@ -92,7 +143,10 @@ class Coefficients(eqx.Module):
     `a` (N, N) modal mass with recoil, `a_inv`, `k` (N, N) stiffness, `d` (N, N) damping,
     `mass` total (kg), `c0` (3,) undeformed centre of mass in body axes (m, from P).
     Geometry for outputs: `roots`, `axes`, `inplane` (2, 3), `length`, `phi_tip` (n,),
-    `l_ab` (n, n).
+    `l_ab` (n, n). `integrals`, `phi_tip`, `l_ab` and `boom_frequencies` are those of the
+    in-plane bending, which with clamped roots (or equal root springs) serve both planes;
+    `plane_integrals` holds them per plane (leading axis [in-plane, out-of-plane]) and
+    `root_slope` (2, n) the root slopes phi_a'(0) (zero for clamped roots).
     """
 
     theta0: jax.Array
@@ -115,14 +169,19 @@ class Coefficients(eqx.Module):
     phi_tip: jax.Array
     l_ab: jax.Array
     integrals: ModalIntegrals
+    plane_integrals: ModalIntegrals
+    root_slope: jax.Array
     boom_frequencies: jax.Array
     zeta: jax.Array
     # Packed forms of the tensors above for the force evaluation: every term is a constant
-    # matrix times a vector of state monomials, so the hot path is three matrix products (GEMMs
-    # under vmap) plus small fused elementwise work. See ``_dynamics.forces``.
-    lin_rows: jax.Array  # (9 + 3N + 3, N): rows [theta1 (ij; k); g1 (i, l; k); g0 (i; l)]
-    quad_rows: jax.Array  # (12, N^2): rows [theta2 (ij; k l); g1 (i; k l)]
-    fq_matrix: jax.Array  # (N, 9 + 9N + 3N + 2N): [theta1 | 2 theta2 | gyroscopic | -K | -D]
+    # matrix times a vector of state monomials, so the hot path is three small matrix products
+    # plus fused elementwise work. Symmetric 3x3 tensors keep their 6 independent entries
+    # (order ``SYM6``) and the quadratic terms their N(N+1)/2 pairs k <= l (``np.triu_indices``),
+    # which halves the work. See ``_dynamics.forces``.
+    theta0_6: jax.Array  # (6,)
+    lin_rows: jax.Array  # (6 + 3N, N): rows [theta1 (ij; k); g1 (i, l; k)]
+    quad_rows: jax.Array  # (6, N(N+1)/2): theta2 (ij; k <= l), off-diagonal pairs doubled
+    fq_matrix: jax.Array  # (N, 6 + 6N + 3N + 2N): [theta1 : W | 2 theta2 : q W | gyro | -K | -D]
 
     @property
     def n_coordinates(self) -> int:
@@ -160,19 +219,26 @@ def coefficients(sat: Satellite, n_quad: int = 64) -> Coefficients:
     n = booms.n_modes
     big_n = 4 * n
     L, m1, m2 = booms.length, booms.mass, booms.tip_mass
-    ints = modal_integrals(booms.mode_shape, n, booms.mass_ratio, n_quad)
+    planes, cross, slope = plane_integrals(booms, n_quad)
+    ints = jax.tree_util.tree_map(lambda x: x[0], planes)  # in-plane (both, for clamped roots)
     roots, axes, inplane = boom_geometry(booms)
     x2 = jnp.array([0.0, 1.0, 0.0])
 
-    # Boom moments (dm = m1 ds on [0, 1] plus m2 at s = 1), identical for both booms.
+    # Boom moments (dm = m1 ds on [0, 1] plus m2 at s = 1), identical for both booms; a leading
+    # plane index p (0 in-plane, 1 out-of-plane), since root springs may differ by plane.
     mb = m1 + m2
     s1 = 0.5 * m1 + m2
     s2 = m1 / 3.0 + m2
-    mvec = m1 * ints.n_a + m2 * ints.phi_tip  # int phi dm       (seed m^alpha)
-    hvec = m1 * ints.n_star + m2 * ints.phi_tip  # int s phi dm
-    amat = m1 * ints.A_star + m2 * jnp.outer(ints.phi_tip, ints.phi_tip)  # (seed A^ab)
-    pmat = m1 * ints.m_ab + m2 * ints.l_ab  # int Phi dm
-    smat = m1 * ints.m_star_ab + m2 * ints.l_ab  # int s Phi dm      (seed m_*^ab)
+    tips = planes.phi_tip  # (2, n)
+    mvec = m1 * planes.n_a + m2 * tips  # int phi dm       (seed m^alpha)
+    hvec = m1 * planes.n_star + m2 * tips  # int s phi dm
+    if booms.root_springs:
+        amat = m1 * cross + m2 * jnp.einsum("pa,qb->pqab", tips, tips)  # (seed A^ab), (2, 2, n, n)
+    else:  # the same for one shared plane, written so that the clamped result stays bit for bit
+        amat1 = m1 * ints.A_star + m2 * jnp.outer(ints.phi_tip, ints.phi_tip)
+        amat = jnp.broadcast_to(amat1, (2, 2, n, n))
+    pmat = m1 * planes.m_ab + m2 * planes.l_ab  # int Phi dm
+    smat = m1 * planes.m_star_ab + m2 * planes.l_ab  # int s Phi dm      (seed m_*^ab)
 
     total_mass = hub.mass + 2.0 * mb
     c0 = (mb * roots.sum(0) + L * s1 * axes.sum(0)) / total_mass
@@ -201,12 +267,14 @@ def coefficients(sat: Satellite, n_quad: int = 64) -> Coefficients:
     ax_k = axes[boom_of]  # (N, 3)
     rr_k = rr[boom_of]
     mi, mj = np.ix_(mode_of, mode_of)
+    pk, pl = np.ix_(plane_of, plane_of)
+    mvec_k, hvec_k = mvec[plane_of, mode_of], hvec[plane_of, mode_of]
 
-    a1 = dirs * mvec[mode_of][:, None]  # (N, 3): int U_k dm
-    r1 = rr_k * mvec[mode_of][:, None] + L * ax_k * hvec[mode_of][:, None]  # int (r - c0) phi_a dm
-    aa = amat[mi, mj] * same_boom  # (N, N): int phi_a phi_b dm over a common boom
-    p2 = pmat[mi, mj] * same_plane
-    s2m = smat[mi, mj] * same_plane
+    a1 = dirs * mvec_k[:, None]  # (N, 3): int U_k dm
+    r1 = rr_k * mvec_k[:, None] + L * ax_k * hvec_k[:, None]  # int (r - c0) phi_a dm
+    aa = amat[pk, pl, mi, mj] * same_boom  # (N, N): int phi_a phi_b dm over a common boom
+    p2 = pmat[pk, mi, mj] * same_plane
+    s2m = smat[pk, mi, mj] * same_plane
     a2 = -(p2[:, :, None] * ax_k[:, None, :]) / L  # (N, N, 3): int U_kl dm
     # int (r - c0) (x) U_kl dm = R2_kl (x) e_b with R2_kl:
     r2 = -(p2[:, :, None] * rr_k[:, None, :] + L * s2m[:, :, None] * ax_k[:, None, :]) / L
@@ -239,11 +307,25 @@ def coefficients(sat: Satellite, n_quad: int = 64) -> Coefficients:
     amod = aa * jnp.einsum("ki,li->kl", dirs, dirs) - a1 @ a1.T / total_mass
     a_inv = jnp.linalg.inv(amod)
 
-    stiff = booms.bending_stiffness / L**3 * ints.k_ab
     zeta = jnp.broadcast_to(damping_ratio(booms.log_decrement), (n,))
-    damp, omega_boom = _modal_damping(amat, stiff, zeta)
-    kmat = jnp.kron(jnp.eye(4), stiff)
-    dmat = jnp.kron(jnp.eye(4), damp)
+    if booms.root_springs:
+        # Per plane: bending plus the root spring's 1/2 k_r (w'(0) / L)^2, structural damping
+        # on the modes of the boom on its spring, plus the root dashpot's 1/2 c_r (w'(0)' / L)^2.
+        root = jnp.einsum("pa,pb->pab", slope, slope) / L**2
+        kr, cr = booms.root_stiffness_planes, booms.root_damping_planes
+        stiff = booms.bending_stiffness / L**3 * planes.k_ab + kr[:, None, None] * root
+        damp, omega = jax.vmap(_modal_damping, in_axes=(0, 0, None))(
+            amat[[0, 1], [0, 1]], stiff, zeta
+        )
+        damp = damp + cr[:, None, None] * root
+        omega_boom = omega[0]
+        kmat = jax.scipy.linalg.block_diag(stiff[0], stiff[1], stiff[0], stiff[1])
+        dmat = jax.scipy.linalg.block_diag(damp[0], damp[1], damp[0], damp[1])
+    else:
+        stiff = booms.bending_stiffness / L**3 * ints.k_ab
+        damp, omega_boom = _modal_damping(amat[0, 0], stiff, zeta)
+        kmat = jnp.kron(jnp.eye(4), stiff)
+        dmat = jnp.kron(jnp.eye(4), damp)
 
     return Coefficients(
         theta0=theta0,
@@ -266,32 +348,42 @@ def coefficients(sat: Satellite, n_quad: int = 64) -> Coefficients:
         phi_tip=ints.phi_tip,
         l_ab=ints.l_ab,
         integrals=ints,
+        plane_integrals=planes,
+        root_slope=slope,
         boom_frequencies=omega_boom,
         zeta=zeta,
-        lin_rows=jnp.concatenate(
+        **_packed(theta0, theta1, theta2, g1, kmat, dmat),
+    )
+
+
+SYM6 = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))  # independent entries of a 3x3 symmetric
+_SYM6_FLAT = np.array([3 * i + j for i, j in SYM6])
+_SYM6_WEIGHT = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])  # W : S = sum_a weight_a W_a S_a
+
+
+def _packed(theta0, theta1, theta2, g1, kmat, dmat):
+    """The packed coefficient matrices of the force evaluation (see ``Coefficients``)."""
+    big_n = kmat.shape[0]
+    t1 = theta1.reshape(big_n, 9)[:, _SYM6_FLAT]  # (N, 6)
+    t2 = theta2.reshape(big_n, big_n, 9)[:, :, _SYM6_FLAT]  # (N, N, 6)
+    ku, lu = np.triu_indices(big_n)
+    pair_weight = np.where(ku == lu, 1.0, 2.0)
+    gyro = g1.reshape(big_n, 3 * big_n) - g1.transpose(2, 1, 0).reshape(big_n, 3 * big_n)
+    return {
+        "theta0_6": theta0.reshape(9)[_SYM6_FLAT],
+        "lin_rows": jnp.concatenate([t1.T, g1.transpose(1, 2, 0).reshape(3 * big_n, big_n)]),
+        "quad_rows": (t2[ku, lu] * pair_weight[:, None]).T,
+        "fq_matrix": jnp.concatenate(
             [
-                theta1.transpose(1, 2, 0).reshape(9, big_n),
-                g1.transpose(1, 2, 0).reshape(3 * big_n, big_n),
-                g0,
-            ]
-        ),
-        quad_rows=jnp.concatenate(
-            [
-                theta2.transpose(2, 3, 0, 1).reshape(9, big_n**2),
-                g1.transpose(1, 0, 2).reshape(3, big_n**2),
-            ]
-        ),
-        fq_matrix=jnp.concatenate(
-            [
-                theta1.reshape(big_n, 9),
-                2.0 * theta2.reshape(big_n, 9 * big_n),
-                g1.reshape(big_n, 3 * big_n) - g1.transpose(2, 1, 0).reshape(big_n, 3 * big_n),
+                t1 * _SYM6_WEIGHT,
+                2.0 * (t2 * _SYM6_WEIGHT).reshape(big_n, 6 * big_n),
+                gyro,
                 -kmat,
                 -dmat,
             ],
             axis=1,
         ),
-    )
+    }
 
 
 def cantilever_frequencies(sat: Satellite, n: int | None = None):

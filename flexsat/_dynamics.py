@@ -33,6 +33,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._attitude import dcm_from_quat, quat_rate
 from ._coefficients import Coefficients
@@ -138,17 +139,32 @@ def _apply_loads(loads, t, s: State, dcm, c, orbit):
     return torque, fq, aux_dot
 
 
+def _sym3(v6):
+    """The symmetric 3x3 matrix of its 6 entries in ``SYM6`` order."""
+    return jnp.stack(
+        [
+            jnp.stack([v6[0], v6[3], v6[4]]),
+            jnp.stack([v6[3], v6[1], v6[5]]),
+            jnp.stack([v6[4], v6[5], v6[2]]),
+        ]
+    )
+
+
+def _pairs(u, v):
+    """u_k v_l for the pairs k <= l of ``np.triu_indices`` (the packed quadratic monomials)."""
+    ku, lu = np.triu_indices(u.shape[0])
+    return u[ku] * v[lu]
+
+
 def inertia_tensor(c: Coefficients, q):
     """Theta(q), the inertia tensor about the deformed satellite's centre of mass (kg m^2)."""
-    lin9 = c.lin_rows[:9] @ q
-    quad9 = c.quad_rows[:9] @ jnp.outer(q, q).reshape(-1)
-    return (c.theta0.reshape(9) + lin9 + quad9).reshape(3, 3)
+    return _sym3(c.theta0_6 + c.lin_rows[:6] @ q + c.quad_rows @ _pairs(q, q))
 
 
 def coupling_matrix(c: Coefficients, q):
     """G(q) (3, N), the attitude-flexure inertia coupling."""
     big_n = q.shape[0]
-    return c.g0 + (c.lin_rows[9 : 9 + 3 * big_n] @ q).reshape(3, big_n)
+    return c.g0 + (c.lin_rows[6:] @ q).reshape(3, big_n)
 
 
 def mass_matrix(c: Coefficients, q):
@@ -186,25 +202,32 @@ def forces(c: Coefficients, w, q, qd, k, mu_r3, torque):
     **Returns:** `(f_w (3,), f_q (N,), theta (3, 3), g (3, N))`; the last two are M(q)'s blocks.
     """
     big_n = q.shape[0]
-    # Constant matrices times state monomials: three matrix products in all (GEMMs under vmap).
-    lin = c.lin_rows @ jnp.stack([q, qd], axis=1)  # (9 + 3N + 3, 2)
-    quad = c.quad_rows @ jnp.stack(
-        [jnp.outer(q, q).reshape(-1), jnp.outer(q, qd).reshape(-1), jnp.outer(qd, qd).reshape(-1)],
-        axis=1,
-    )  # (12, 3)
-    th = (c.theta0.reshape(9) + lin[:9, 0] + quad[:9, 0]).reshape(3, 3)
-    thdot = (lin[:9, 1] + 2.0 * quad[:9, 1]).reshape(3, 3)  # sum_k dTheta/dq_k q'_k
-    g = lin[9 : 9 + 3 * big_n, 0].reshape(3, big_n) + c.g0
-    g_qd = lin[9 + 3 * big_n :, 1] + quad[9:, 1]  # G(q) q'
-    gdot_qd = quad[9:, 2]  # G'(q) q'
-    h = _mv(th, w) + g_qd
+    # Constant matrices times state monomials: three small matrix products in all.
+    lin = c.lin_rows @ jnp.stack([q, qd], axis=1)  # (6 + 3N, 2)
+    quad = c.quad_rows @ jnp.stack([_pairs(q, q), _pairs(q, qd) + _pairs(qd, q)], axis=1)  # (6, 2)
+    th = _sym3(c.theta0_6 + lin[:6, 0] + quad[:, 0])
+    thdot = _sym3(lin[:6, 1] + quad[:, 1])  # sum_k dTheta/dq_k q'_k
+    g = c.g0 + lin[6:, 0].reshape(3, big_n)  # G(q)
+    gdot = lin[6:, 1].reshape(3, big_n)  # G'(q) = sum_k q'_k G1_k
+    h = _mv(th, w) + _mv(g, qd)
     tau_g = 3.0 * mu_r3 * jnp.cross(k, _mv(th, k))
-    f_w = tau_g + torque - _mv(thdot, w) - gdot_qd - jnp.cross(w, h)
-    # dT/dq - dV_g/dq through Theta is W : dTheta/dq_k, W = w w^T / 2 - (mu/2r^3)(3 k k^T - E);
-    # the q'-terms combine into the gyroscopic matrix (dG/dq_k q').w - G'^T w.
-    wmat = (0.5 * jnp.outer(w, w) - 0.5 * mu_r3 * (3.0 * jnp.outer(k, k) - jnp.eye(3))).reshape(9)
+    f_w = tau_g + torque - _mv(thdot, w) - _mv(gdot, qd) - jnp.cross(w, h)
+    # dT/dq - dV_g/dq through Theta is W : dTheta/dq_k, W = w w^T / 2 - (mu/2r^3)(3 k k^T - E)
+    # (its 6 independent entries; the weights of the off-diagonal ones are in fq_matrix); the
+    # q'-terms combine into the gyroscopic matrix (dG/dq_k q').w - G'^T w.
+    wk = 0.5 * mu_r3
+    w6 = jnp.stack(
+        [
+            0.5 * w[0] * w[0] - wk * (3.0 * k[0] * k[0] - 1.0),
+            0.5 * w[1] * w[1] - wk * (3.0 * k[1] * k[1] - 1.0),
+            0.5 * w[2] * w[2] - wk * (3.0 * k[2] * k[2] - 1.0),
+            0.5 * w[0] * w[1] - 3.0 * wk * k[0] * k[1],
+            0.5 * w[0] * w[2] - 3.0 * wk * k[0] * k[2],
+            0.5 * w[1] * w[2] - 3.0 * wk * k[1] * k[2],
+        ]
+    )
     feats = jnp.concatenate(
-        [wmat, jnp.outer(q, wmat).reshape(-1), jnp.outer(w, qd).reshape(-1), q, qd]
+        [w6, (q[:, None] * w6[None, :]).reshape(-1), (w[:, None] * qd[None, :]).reshape(-1), q, qd]
     )
     f_q = c.fq_matrix @ feats
     return f_w, f_q, th, g
@@ -287,14 +310,15 @@ def tip_positions(c: Coefficients, q):
     """Tip positions of both booms, body axes, relative to the hub's centre of mass (2, 3) (m)."""
     n = c.phi_tip.shape[0]
     qb = q.reshape(2, 2, n)  # boom, plane, mode
-    inp = qb[:, 0] @ c.phi_tip
-    out = qb[:, 1] @ c.phi_tip
+    tip, lab = c.plane_integrals.phi_tip, c.plane_integrals.l_ab  # per plane (root springs)
+    inp = qb[:, 0] @ tip[0]
+    out = qb[:, 1] @ tip[1]
     shorten = (
         0.5
         / c.length
         * (
-            jnp.einsum("ba,ac,bc->b", qb[:, 0], c.l_ab, qb[:, 0])
-            + jnp.einsum("ba,ac,bc->b", qb[:, 1], c.l_ab, qb[:, 1])
+            jnp.einsum("ba,ac,bc->b", qb[:, 0], lab[0], qb[:, 0])
+            + jnp.einsum("ba,ac,bc->b", qb[:, 1], lab[1], qb[:, 1])
         )
     )
     x2 = jnp.array([0.0, 1.0, 0.0])
