@@ -6,12 +6,14 @@ orbit, Dopri8 at rtol 1e-6 and atol 1e-9, 201 saves for the summaries and a 51-p
 with the tip mass, the decrement, the initial angles and rates dispersed. Rates are samples per
 second of warm runs (compilation reported apart), medians of repeated runs.
 
-- ``batched_samples_per_s``: ``flexsat.monte_carlo`` in this process, chunks of 64, store
-  writes included.
-- ``pool_2_workers``: the same on a local pool of two worker processes (``workers=2``).
-- ``loop_samples_per_s``: a Python loop of single ``flexsat.solve`` calls (one compiled program,
-  parameters changed per call), summaries not included.
-- ``scipy_samples_per_s``: a loop of ``scipy.integrate.solve_ivp`` (DOP853, same tolerances) on
+- ``batched``: ``flexsat.monte_carlo`` in this process (one core's worth of work), chunks of 64,
+  store writes included, over 1,000 samples (median of 3 runs).
+- ``pool_2_workers``: the 10,000-sample run on a local pool of two worker processes (Dask
+  ``LocalCluster``, both cores).
+- ``loop``: a Python loop of single ``flexsat.solve`` calls (one compiled program, parameters
+  changed per call), summaries not included (the strictest baseline); ``simulate_loop`` a loop of
+  ``flexsat.simulate`` calls (the issue's baseline: what a user without ``monte_carlo`` writes).
+- ``scipy``: a loop of ``scipy.integrate.solve_ivp`` (DOP853, same tolerances) on
   the jitted right-hand side.
 - ``peak_rss_mb``: peak resident memory of a fresh process running N samples at chunk size 64,
   for two N ten times apart (flat: memory bounded by the chunk, not the sample count).
@@ -200,40 +202,77 @@ def peak_rss(samples: int, chunk: int) -> dict:
     return {"samples": samples, "chunk_size": chunk, **json.loads(out.stdout.splitlines()[-1])}
 
 
+def simulate_loop_rate(samples: int, repeats: int) -> dict:
+    """A Python loop of ``flexsat.simulate`` calls (what a user without ``monte_carlo`` writes)."""
+    run, models = _models(samples)
+    cfg = run.config
+    kw = {
+        "duration_s": float(run.ts[-1]),
+        "saves": len(run.ts),
+        "rtol": RTOL,
+        "atol": ATOL,
+        "solver": cfg.solver,
+        "max_steps": cfg.max_steps,
+    }
+    t0 = time.perf_counter()
+    fs.simulate(*models[0], **kw)
+    compile_s = time.perf_counter() - t0
+
+    def loop():
+        for m in models:
+            fs.simulate(*m, **kw)
+
+    wall, walls = median_time(loop, repeats)
+    return {
+        "samples": samples,
+        "samples_per_s": samples / wall,
+        "wall_all_s": walls,
+        "first_call_s": compile_s,
+    }
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m benchmarks.montecarlo", description=__doc__.splitlines()[0]
     )
-    ap.add_argument("--quick", action="store_true", help="fewer and smaller runs (~10 minutes)")
+    ap.add_argument(
+        "--quick", action="store_true", help="smaller runs (~5 minutes; the full one ~20)"
+    )
     args = ap.parse_args(argv)
     q = args.quick
-    n_main = 256 if q else 10_000
+    n_main = 256 if q else 10_000  # the pool run, and the larger memory run
+    n_inproc = 256 if q else 1000  # in-process rate, median of `repeats`
     repeats = 1 if q else 3
     memory_ns = (64, 640) if q else (1000, 10_000)
     chunks = (16, 64) if q else (8, 32, 64, 128)
-    modes = (1, 2, 3, 4)
-    n_scale = 64 if q else 256
+    n_scale = {1: 64, 2: 64, 3: 16, 4: 8} if q else {1: 128, 2: 128, 3: 32, 4: 16}
 
-    print(f"jax {jax.__version__}, backend {jax.default_backend()}, float64")
-    batched = batched_rate(n_main, 64, repeats=repeats)
-    print(f"batched (chunks of 64): {batched['samples_per_s']:.2f} samples/s over {n_main}")
+    print(f"jax {jax.__version__}, backend {jax.default_backend()}, float64", flush=True)
+    batched = batched_rate(n_inproc, 64, repeats=repeats)
+    print(
+        f"batched in-process (chunks of 64): {batched['samples_per_s']:.2f} samples/s", flush=True
+    )
     pool = pool_rate(n_main, 64, 2)
-    print(f"batched on 2 local worker processes: {pool['samples_per_s']:.2f} samples/s")
+    print(f"batched on 2 local worker processes, {n_main} samples: {pool['samples_per_s']:.2f}/s")
     loop = loop_rate(16 if q else 64, repeats=3)
-    print(f"loop of single solves: {loop['samples_per_s']:.2f} samples/s")
+    print(f"loop of single solves: {loop['samples_per_s']:.2f} samples/s", flush=True)
+    sim_loop = simulate_loop_rate(8 if q else 32, repeats=3)
+    print(f"loop of single simulate calls: {sim_loop['samples_per_s']:.2f} samples/s", flush=True)
     scipy = scipy_rate(2 if q else 5)
-    print(f"loop of scipy solve_ivp: {scipy['samples_per_s']:.3f} samples/s")
+    print(f"loop of scipy solve_ivp: {scipy['samples_per_s']:.3f} samples/s", flush=True)
     memory = [peak_rss(n, 64) for n in memory_ns]
     for m in memory:
         print(
-            f"peak RSS for {m['samples']} samples: {m['peak_rss_mb']:.0f} MB ({m['wall_s']:.0f} s)"
+            f"peak RSS for {m['samples']} samples in-process: {m['peak_rss_mb']:.0f} MB "
+            f"({m['wall_s']:.0f} s, {m['samples'] / m['wall_s']:.1f} samples/s incl. compile)",
+            flush=True,
         )
-    chunk_scaling = [batched_rate(4 * c if q else max(4 * c, 256), c) for c in chunks]
+    chunk_scaling = [batched_rate(128 if not q else 4 * c, c) for c in chunks]
     for c in chunk_scaling:
-        print(f"chunk {c['chunk_size']}: {c['samples_per_s']:.2f} samples/s")
-    n_scaling = [batched_rate(n_scale, 64, n_modes=n) for n in modes]
+        print(f"chunk {c['chunk_size']}: {c['samples_per_s']:.2f} samples/s", flush=True)
+    n_scaling = [batched_rate(ns, min(ns, 64), n_modes=n) for n, ns in n_scale.items()]
     for c in n_scaling:
-        print(f"n = {c['n_modes']}: {c['samples_per_s']:.2f} samples/s")
+        print(f"n = {c['n_modes']}: {c['samples_per_s']:.2f} samples/s", flush=True)
 
     data = {
         "benchmark": "montecarlo",
@@ -241,10 +280,13 @@ def main(argv=None) -> int:
         "batched": batched,
         "pool_2_workers": pool,
         "loop": loop,
+        "simulate_loop": sim_loop,
         "scipy": scipy,
         "speedup_vs_loop": batched["samples_per_s"] / loop["samples_per_s"],
+        "speedup_vs_simulate_loop": batched["samples_per_s"] / sim_loop["samples_per_s"],
         "speedup_vs_scipy": batched["samples_per_s"] / scipy["samples_per_s"],
         "pool_speedup_vs_loop": pool["samples_per_s"] / loop["samples_per_s"],
+        "pool_speedup_vs_simulate_loop": pool["samples_per_s"] / sim_loop["samples_per_s"],
         "pool_speedup_vs_scipy": pool["samples_per_s"] / scipy["samples_per_s"],
         "peak_rss_mb": memory,
         "peak_rss_ratio": memory[-1]["peak_rss_mb"] / memory[0]["peak_rss_mb"],
@@ -255,8 +297,11 @@ def main(argv=None) -> int:
     }
     path = write("montecarlo", data)
     print(
-        f"speedup vs loop {data['speedup_vs_loop']:.2f}x, vs scipy {data['speedup_vs_scipy']:.1f}x, "
-        f"peak RSS ratio {data['peak_rss_ratio']:.3f} -> {path}"
+        f"speedup vs solve loop {data['speedup_vs_loop']:.2f}x in-process, "
+        f"{data['pool_speedup_vs_loop']:.2f}x on 2 workers; vs simulate loop "
+        f"{data['speedup_vs_simulate_loop']:.2f}x / {data['pool_speedup_vs_simulate_loop']:.2f}x; "
+        f"vs scipy {data['speedup_vs_scipy']:.1f}x; peak RSS ratio {data['peak_rss_ratio']:.3f} "
+        f"-> {path}"
     )
     return 0
 

@@ -212,11 +212,14 @@ def _stack(trees):
 
 
 @eqx.filter_jit
-def _solve_batch(sats, orbits, ics, ts, solver_kw):
-    """The compiled chunk, part 1: ``solve`` vmapped over the samples (leading axis)."""
+def _solve_batch(sats, orbits, ics, ts, solver_kw, torque_law=None, loads=()):
+    """The compiled chunk, part 1: ``solve`` vmapped over the samples (leading axis); the
+    configuration's control law and environment loads (if any) are shared by all samples."""
 
     def one(sat, orbit, ic):
-        ys, result, steps = solve(sat, orbit, ic, ts, **dict(solver_kw))
+        ys, result, steps = solve(
+            sat, orbit, ic, ts, torque_law=torque_law, loads=loads, **dict(solver_kw)
+        )
         codes = jnp.stack([result == getattr(diffrax.RESULTS, n) for n in _DIFFRAX_RESULTS])
         code = jnp.where(jnp.any(codes), jnp.argmax(codes), CODE_OTHER)
         return ys, code, steps
@@ -328,7 +331,7 @@ def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
         ("max_steps", int(cfg.max_steps)),
     )
     ts = jnp.asarray(run.ts)
-    ys, code, steps = _solve_batch(sats, orbits, ics, ts, solver_kw)
+    ys, code, steps = _solve_batch(sats, orbits, ics, ts, solver_kw, cfg.torque_law, cfg.loads)
     summaries, series = _summarise_batch(
         sats,
         ics,
