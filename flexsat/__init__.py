@@ -8,6 +8,11 @@ the module docstrings for frames, units and equations.
 from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _version
 
+from ._aero import AeroLoad as AeroLoad
+from ._aero import ExponentialAtmosphere as ExponentialAtmosphere
+from ._aero import TabulatedAtmosphere as TabulatedAtmosphere
+from ._aero import aero_forces as aero_forces
+from ._aero import aero_load as aero_load
 from ._attitude import ORIENTATIONS as ORIENTATIONS
 from ._attitude import angles_from_dcm as angles_from_dcm
 from ._attitude import dcm_from_angles as dcm_from_angles
@@ -87,6 +92,10 @@ from ._simulate import initial_state as initial_state
 from ._simulate import quat_from_angles as quat_from_angles
 from ._simulate import simulate as simulate
 from ._simulate import solve as solve
+from ._sun import annual_sun_direction as annual_sun_direction
+from ._sun import illumination as illumination
+from ._thermal import ThermalBending as ThermalBending
+from ._thermal import thermal_bending as thermal_bending
 
 try:
     __version__ = _version("flexsat")

@@ -32,7 +32,14 @@ import numpy as np
 
 from ._attitude import dcm_from_quat, nominal_dcm, quat_conjugate, quat_from_dcm, quat_multiply
 from ._coefficients import Coefficients, coefficients
-from ._dynamics import NoTorque, Params, forces, tip_positions, vector_field
+from ._dynamics import (
+    NoTorque,
+    Params,
+    forces,
+    loads_initial_aux,
+    tip_positions,
+    vector_field,
+)
 from ._orbit import Orbit
 from ._satellite import Satellite
 
@@ -119,39 +126,61 @@ def equilibrium(sat: Satellite, orbit: Orbit, orientation: str = "along_track", 
     )
 
 
-def state_matrix(sat: Satellite, orbit: Orbit, orientation: str = "along_track", torque_law=None):
-    """The linearised system x' = A x, x = (dtheta, w, q, q'), and the equilibrium.
+def state_matrix(
+    sat: Satellite, orbit: Orbit, orientation: str = "along_track", torque_law=None, loads=()
+):
+    """The linearised system x' = A x, x = (dtheta, w, q, q', aux), and the equilibrium.
 
-    **Returns:** `(A (6 + 2N, 6 + 2N), Equilibrium)`.
+    `torque_law`: a control torque law (``flexsat.NoTorque`` signature), closed around the
+    equilibrium; `loads`: a tuple of ``flexsat.Load`` (controllers with states of their own,
+    e.g. an actuator lag); their M auxiliary states are linearised about ``initial_aux`` at
+    t = 0. The equilibrium itself is the one without control or loads, so both should vanish
+    there (true of feedback laws; an environment load that does not is linearised about a state
+    that is not an equilibrium, and A then describes only the local dynamics).
+
+    **Returns:** `(A (6 + 2N + M, 6 + 2N + M), Equilibrium)`.
     """
     coeffs = coefficients(sat)
     circ = _circular(orbit)
     eq = equilibrium(sat, circ, orientation, coeffs)
-    params = Params(coeffs, circ, NoTorque() if torque_law is None else torque_law)
+    loads = tuple(loads)
+    params = Params(coeffs, circ, NoTorque() if torque_law is None else torque_law, loads)
     big_n = coeffs.n_coordinates
+    aux0 = loads_initial_aux(loads, coeffs, circ) if loads else jnp.zeros(0)
 
     def reduced(x):
-        dth, w, q, qd = x[:3], x[3:6], x[6 : 6 + big_n], x[6 + big_n :]
+        dth, w, q, qd = x[:3], x[3:6], x[6 : 6 + big_n], x[6 + big_n : 6 + 2 * big_n]
+        aux = x[6 + 2 * big_n :]
         # normalize(1, dtheta/2): equal to exp(dtheta/2) to first order and smooth at zero (the
         # exponential map's second derivative is not), so parameter derivatives of A exist.
         dq = jnp.concatenate([jnp.ones(1), 0.5 * dth])
         quat = quat_multiply(eq.quaternion, dq / jnp.linalg.norm(dq))
-        y = jnp.concatenate([quat, w, q, qd, jnp.zeros(1)])
+        y = jnp.concatenate([quat, w, q, qd, jnp.zeros(1), aux])
         dy = vector_field(0.0, y, params)
         dquat = dy[0:4]
         dth_dot = 2.0 * quat_multiply(quat_conjugate(quat), dquat)[1:]
-        return jnp.concatenate([dth_dot, dy[4:7], dy[7 : 7 + big_n], dy[7 + big_n : 7 + 2 * big_n]])
+        return jnp.concatenate(
+            [
+                dth_dot,
+                dy[4:7],
+                dy[7 : 7 + big_n],
+                dy[7 + big_n : 7 + 2 * big_n],
+                dy[8 + 2 * big_n :],
+            ]
+        )
 
-    x0 = jnp.concatenate([jnp.zeros(3), eq.omega, eq.q, jnp.zeros(big_n)])
+    x0 = jnp.concatenate([jnp.zeros(3), eq.omega, eq.q, jnp.zeros(big_n), aux0])
     return jax.jacfwd(reduced)(x0), eq
 
 
-def linearize(sat: Satellite, orbit: Orbit, orientation: str = "along_track", torque_law=None):
+def linearize(
+    sat: Satellite, orbit: Orbit, orientation: str = "along_track", torque_law=None, loads=()
+):
     """Equilibrium and linearisation in one call: ``(A, Equilibrium)``, see ``state_matrix``.
 
     Jit-compiled; differentiable in every parameter of ``sat`` and ``orbit``.
     """
-    return _state_matrix_jit(sat, orbit, orientation, torque_law)
+    return _state_matrix_jit(sat, orbit, orientation, torque_law, tuple(loads))
 
 
 _state_matrix_jit = eqx.filter_jit(state_matrix)
@@ -219,8 +248,14 @@ class Modes(eqx.Module):
         }
 
 
-def modes(sat: Satellite, orbit: Orbit, orientation: str = "along_track", torque_law=None) -> Modes:
+def modes(
+    sat: Satellite, orbit: Orbit, orientation: str = "along_track", torque_law=None, loads=()
+) -> Modes:
     """Equilibrium, linearisation and labelled natural modes (see the module docstring).
+
+    `torque_law`, `loads`: a closed control loop (see ``state_matrix``); the modes are then the
+    closed-loop ones (controller states included in `eigenvalues`' count, labelled by their
+    attitude and bending parts).
 
     Warns (``UserWarning``) if the orbit is elliptic (the circular orbit of the same semi-major
     axis is analysed) or if the equilibrium is unstable.
@@ -232,7 +267,7 @@ def modes(sat: Satellite, orbit: Orbit, orientation: str = "along_track", torque
             "circular orbit of the same semi-major axis",
             stacklevel=2,
         )
-    amat, eq = _state_matrix_jit(sat, orbit, orientation, torque_law)
+    amat, eq = _state_matrix_jit(sat, orbit, orientation, torque_law, tuple(loads))
     amat = np.asarray(amat)
     lam, vecs = np.linalg.eig(amat)
     n_rate = float(_circular(orbit).mean_motion)

@@ -28,6 +28,10 @@ def _as_float_array(x):
     return jnp.asarray(x, dtype=float)
 
 
+def _as_optional_float_array(x):
+    return None if x is None else jnp.asarray(x, dtype=float)
+
+
 def _concrete(x):
     """The value as numpy, or None under a JAX transformation (no checks possible there)."""
     try:
@@ -106,6 +110,11 @@ class Booms(eqx.Module):
     - `n_modes`: n, assumed modes per bending plane (static, >= 1).
     - `mode_shape`: ``"clamped_free_tip"`` (default), ``"clamped_free"`` or ``"polynomial"``
       (static).
+    - `root_stiffness`: k_r (N m/rad) of a rotational spring at each boom root, > 0: a scalar or
+      [in-plane, out-of-plane]. ``None`` (default): clamped roots. With a spring the mode
+      families become those of the beam on the root spring (``_spring_modes``).
+    - `root_damping`: c_r (N m s/rad) of a rotational dashpot at each root, >= 0: a scalar or
+      [in-plane, out-of-plane] (default 0); needs `root_stiffness`.
     """
 
     length: jax.Array = eqx.field(converter=_as_float_array)
@@ -117,6 +126,8 @@ class Booms(eqx.Module):
     log_decrement: jax.Array = eqx.field(converter=_as_float_array, default=0.0)
     n_modes: int = eqx.field(static=True, default=2)
     mode_shape: str = eqx.field(static=True, default="clamped_free_tip")
+    root_stiffness: jax.Array | None = eqx.field(converter=_as_optional_float_array, default=None)
+    root_damping: jax.Array = eqx.field(converter=_as_float_array, default=0.0)
 
     def __check_init__(self):
         check_range("booms.length", self.length, gt=0)
@@ -150,11 +161,41 @@ class Booms(eqx.Module):
                 f"got shape {np.shape(self.log_decrement)}"
             )
         check_range("booms.log_decrement", self.log_decrement, ge=0)
+        for name in ("root_stiffness", "root_damping"):
+            value = getattr(self, name)
+            if value is not None and np.shape(value) not in ((), (2,)):
+                raise ValueError(
+                    f"booms.{name} must be a scalar or [in-plane, out-of-plane], "
+                    f"got shape {np.shape(value)}"
+                )
+        if self.root_stiffness is not None:
+            check_range("booms.root_stiffness", self.root_stiffness, gt=0)
+        check_range("booms.root_damping", self.root_damping, ge=0)
+        damping = _concrete(self.root_damping)
+        if self.root_stiffness is None and damping is not None and np.any(damping != 0):
+            raise ValueError(
+                "booms.root_damping needs booms.root_stiffness (a clamped root does not rotate)"
+            )
 
     @property
     def mass_ratio(self):
         """mu = m2 / m1."""
         return self.tip_mass / self.mass
+
+    @property
+    def root_springs(self) -> bool:
+        """Whether the roots are rotational springs (``root_stiffness`` given), not clamped."""
+        return self.root_stiffness is not None
+
+    @property
+    def root_stiffness_planes(self):
+        """k_r per bending plane [in-plane, out-of-plane] (N m/rad), shape (2,); needs springs."""
+        return jnp.broadcast_to(self.root_stiffness, (2,))
+
+    @property
+    def root_damping_planes(self):
+        """c_r per bending plane [in-plane, out-of-plane] (N m s/rad), shape (2,)."""
+        return jnp.broadcast_to(self.root_damping, (2,))
 
 
 class Satellite(eqx.Module):

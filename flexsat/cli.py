@@ -99,7 +99,24 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("config", nargs="?", help="TOML configuration to check and print in full")
     p.add_argument("--default", action="store_true", help="print the built-in default (commented)")
     _add_montecarlo_parsers(sub)
+    _add_stability_parser(sub)
     return parser
+
+
+def _add_stability_parser(sub) -> None:
+    p = sub.add_parser("stability", help="stability map over a grid of two parameters")
+    p.add_argument("config", nargs="?", help="TOML configuration (default: the built-in one)")
+    p.add_argument(
+        "--grid",
+        action="append",
+        required=True,
+        help="NAME=lo:hi:n (or NAME=lo:hi:n:log), twice; NAME: k1, k3, a model parameter "
+        "(bending_stiffness, hub_inertia[0], ...) or control.rate_gain, control.wheel_momentum",
+    )
+    p.add_argument("--out", default="flexsat_stability.nc", help="grid file (.nc, or .json)")
+    p.add_argument("--plot", default="flexsat_stability.png", help="map figure (PNG)")
+    p.add_argument("--no-plot", action="store_true", help="do not write the figure")
+    p.add_argument("--tol", type=float, default=1e-6, help="stable: max Re(lambda) <= tol * n")
 
 
 def _add_montecarlo_parsers(sub) -> None:
@@ -526,6 +543,38 @@ _COMMANDS = {
     "sensitivity": _sensitivity_cmd,
 }
 _COMMANDS.update({"montecarlo": _montecarlo, "report": _report})
+
+
+def _stability_cmd(args) -> int:
+    from . import config as _config
+    from ._stability import parse_grid, plot_stability, stability_map
+
+    cfg = _config.load_config(args.config)
+    _check_out_dirs(args.out, None if args.no_plot else args.plot)
+    if len(args.grid) != 2:
+        raise ValueError(f"--grid: give exactly two grids, got {len(args.grid)}")
+    grid = dict(parse_grid(g) for g in args.grid)
+    if len(grid) != 2:
+        raise ValueError("--grid: the two grids must name different parameters")
+    if not args.tol > 0:
+        raise ValueError(f"--tol = {args.tol}: must be > 0")
+    res = stability_map(
+        cfg.satellite, cfg.orbit, grid, cfg.orientation, cfg.torque_law, tol=args.tol
+    )
+    res.save(args.out)
+    n_stable = int(res.stable.sum())
+    print(
+        f"grid         {res.names[0]} x {res.names[1]}: {res.stable.size} points, "
+        f"{n_stable} stable (max Re(lambda) <= {res.tol:g} n)\n"
+        f"least-damped zeta  {np.min(res.min_damping):.4g} .. {np.max(res.min_damping):.4g}\n"
+        f"results      {args.out}"
+    )
+    if not args.no_plot:
+        print(f"plot         {plot_stability(res, args.plot)}")
+    return EXIT_OK
+
+
+_COMMANDS["stability"] = _stability_cmd
 
 
 def _one_line(err: BaseException) -> str:

@@ -49,6 +49,9 @@ root_offset = [0.0, 0.5]        # [R2, R1] (m): boom roots at (-R2, 0, +-R1) in 
 modes = 2                       # n, assumed modes per bending plane (integer >= 1): 4n coordinates
 log_decrement = 0.03            # logarithmic decrement of free boom vibration, >= 0; scalar or one per mode
 mode_shape = "clamped_free_tip" # "clamped_free_tip", "clamped_free" or "polynomial"
+# root_stiffness = [1.0, 1.0]   # k_r (N m/rad), > 0: rotational root springs [in-plane, out-of-plane] or one
+#                               # number; omit for clamped roots (default). See docs/beyond/root_springs.md
+# root_damping = 0.0            # c_r (N m s/rad), >= 0: root dashpots (scalar or pair; needs root_stiffness)
 
 [orbit]
 mu = 3.986004418e14             # gravitational parameter (m^3/s^2), > 0 (Earth)
@@ -78,7 +81,8 @@ max_steps = 500000              # step budget (integer >= 1)
 """
 
 # Kind of each key: "number", "vector" (list of numbers), "number_or_vector", "int", "str",
-# "str_list" (list of strings), "bounds" (table of [lower, upper]).
+# "str_list" (list of strings), "bounds" (table of [lower, upper]), "bool", "matrix" (list of
+# rows of numbers).
 _SCHEMA: dict[str, dict[str, str]] = {
     "hub": {"mass": "number", "inertia": "vector"},
     "booms": {
@@ -91,6 +95,8 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "modes": "int",
         "log_decrement": "number_or_vector",
         "mode_shape": "str",
+        "root_stiffness": "number_or_vector",
+        "root_damping": "number_or_vector",
     },
     "orbit": {
         "mu": "number",
@@ -168,6 +174,15 @@ def _register_builtin_tables() -> None:
     _BUILTIN_REGISTERED = True
     # One line per model module, e.g.:
     # from . import _thermal; register_model_table("thermal", _thermal.TABLE, _thermal.from_table)
+    from . import _aero
+
+    register_model_table("aero", _aero.TABLE, _aero.from_table)
+    from . import _thermal
+
+    register_model_table("thermal", _thermal.TABLE, _thermal.from_table)
+    from . import _control
+
+    register_model_table("control", _control.TABLE, _control.from_table, kind="torque")
 
 
 DESIGN_TOML_EXAMPLE = """\
@@ -237,6 +252,18 @@ def _normalise(name: str, kind: str, v):
         if not isinstance(v, int) or isinstance(v, bool) or v < _INT_MIN[name]:
             raise ValueError(f"{name} = {v!r}: must be an integer >= {_INT_MIN[name]}")
         return v
+    if kind == "bool":
+        if not isinstance(v, bool):
+            raise ValueError(f"{name} = {v!r}: must be true or false")
+        return v
+    if kind == "matrix":  # a list of rows, each a list of numbers
+        if not (
+            isinstance(v, list)
+            and v
+            and all(isinstance(r, list) and r and all(_is_number(x) for x in r) for r in v)
+        ):
+            raise ValueError(f"{name} = {v!r}: must be a list of rows of numbers")
+        return [[float(x) for x in r] for r in v]
     if not isinstance(v, str):
         raise ValueError(f"{name} = {v!r}: must be a string")  # noqa: TRY004
     return v
@@ -376,6 +403,8 @@ def parse_config(data: dict) -> Config:
             log_decrement=bm["log_decrement"],
             n_modes=bm["modes"],
             mode_shape=bm["mode_shape"],
+            root_stiffness=bm.get("root_stiffness"),
+            root_damping=bm.get("root_damping", 0.0),
         ),
     )
     orbit = Orbit(
@@ -498,6 +527,8 @@ def config_from_models(
             "modes": int(bm.n_modes),
             "log_decrement": _floats(bm.log_decrement),
             "mode_shape": bm.mode_shape,
+            **({} if bm.root_stiffness is None else {"root_stiffness": _floats(bm.root_stiffness)}),
+            **({} if bm.root_stiffness is None else {"root_damping": _floats(bm.root_damping)}),
         },
         "orbit": {
             "mu": _floats(orbit.mu),

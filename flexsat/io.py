@@ -13,7 +13,9 @@ Layout of a results dataset (dimension ``time``; SI units, radians):
   (m); `tip_deflection`: the same minus the undeformed tips;
 - `jacobi` (time): the energy in the orbiting frame (J), NaN on elliptic orbits where it is not
   an integral; `true_anomaly` (time) (rad);
-- `boom_root`, `boom_axis`, `boom_inplane` (boom, body_axis): the undeformed boom geometry.
+- `boom_root`, `boom_axis`, `boom_inplane` (boom, body_axis): the undeformed boom geometry;
+- `thermal_curvature` (time, boom, bending_plane) (1/m), only with a ``[thermal]`` table: the
+  booms' thermal curvatures (``flexsat._thermal``).
 
 Dataset attributes: `config_toml` (the full configuration, see ``flexsat.config``),
 `flexsat_version`, `orientation`, `created` (UTC, ISO 8601), `num_steps`, `orbital_period_s`,
@@ -124,6 +126,9 @@ def trajectory_to_dataset(traj) -> xr.Dataset:
             max_steps=traj.max_steps,
         )
         config_toml = cfg.to_toml()
+    data_vars.update(_aux_variables(traj, config_toml))
+    if "thermal_curvature" in data_vars:
+        coords["bending_plane"] = ("bending_plane", ["in-plane", "out-of-plane"])
     attrs = {
         "title": "flexsat simulation results",
         "config_toml": config_toml,
@@ -135,6 +140,36 @@ def trajectory_to_dataset(traj) -> xr.Dataset:
         "n_modes": n,
     }
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def _aux_variables(traj, config_toml: str) -> dict:
+    """Named variables for the loads' auxiliary states, when the configuration's model tables say
+    which load owns which columns of ``traj.aux`` (only ``[thermal]`` has named states so far)."""
+    aux = np.asarray(traj.aux, dtype=float)
+    if aux.ndim != 2 or aux.shape[1] == 0 or "[thermal]" not in config_toml:
+        return {}
+    import tomllib
+
+    from ._thermal import ThermalBending
+    from .config import parse_config
+
+    try:
+        loads = parse_config(tomllib.loads(config_toml)).loads
+    except ValueError:
+        return {}
+    if sum(int(load.n_aux) for load in loads) != aux.shape[1]:
+        return {}  # the run's loads are not those of its configuration
+    out, start = {}, 0
+    for load in loads:
+        m = int(load.n_aux)
+        if isinstance(load, ThermalBending):
+            out["thermal_curvature"] = (
+                ("time", "boom", "bending_plane"),
+                aux[:, start : start + m].reshape(-1, 2, 2),
+                {"units": "1/m", "long_name": "thermal curvature of the booms (solar heating)"},
+            )
+        start += m
+    return out
 
 
 def save_results(ds: xr.Dataset, path: str | Path) -> None:

@@ -7,7 +7,9 @@ import numpy as np
 import flexsat as fs
 
 
-def default_like(n_modes=2, mount_angle=0.0, log_decrement=0.0, mode_shape="clamped_free_tip", **kw):
+def default_like(
+    n_modes=2, mount_angle=0.0, log_decrement=0.0, mode_shape="clamped_free_tip", **kw
+):
     """The built-in default satellite's physics, with overrides."""
     hub = fs.Hub(kw.pop("hub_mass", 100.0), kw.pop("inertia", [10.0, 12.0, 8.0]))
     booms = fs.Booms(
