@@ -6,7 +6,7 @@ orbit, Dopri8 at rtol 1e-6 and atol 1e-9, 201 saves for the summaries and a 51-p
 with the tip mass, the decrement, the initial angles and rates dispersed. Rates are samples per
 second of warm runs (compilation reported apart), medians of repeated runs.
 
-- ``batched``: ``flexsat.monte_carlo`` in this process (one core's worth of work), chunks of 64,
+- ``batched``: ``flexsat.monte_carlo`` in this process (one core's worth of work), chunks of 32,
   store writes included, over 1,000 samples (median of 3 runs).
 - ``pool_2_workers``: the 10,000-sample run on a local pool of two worker processes (Dask
   ``LocalCluster``, both cores).
@@ -15,7 +15,7 @@ second of warm runs (compilation reported apart), medians of repeated runs.
   ``flexsat.simulate`` calls (the issue's baseline: what a user without ``monte_carlo`` writes).
 - ``scipy``: a loop of ``scipy.integrate.solve_ivp`` (DOP853, same tolerances) on
   the jitted right-hand side.
-- ``peak_rss_mb``: peak resident memory of a fresh process running N samples at chunk size 64,
+- ``peak_rss_mb``: peak resident memory of a fresh process running N samples at chunk size 32,
   for two N ten times apart (flat: memory bounded by the chunk, not the sample count).
 - ``chunk_scaling``, ``n_scaling``: batched samples/s against the chunk size and against n.
 """
@@ -43,6 +43,7 @@ import flexsat as fs
 from ._common import machine, median_time, write
 
 RTOL, ATOL = 1e-6, 1e-9
+CHUNK = 32  # flexsat's default chunk size
 
 
 def study_toml(samples: int, chunk: int, n_modes: int = 2, seed: int = 0) -> str:
@@ -127,7 +128,7 @@ def pool_rate(samples: int, chunk: int, workers: int) -> dict:
 def _models(samples: int, n_modes: int = 2):
     from flexsat._montecarlo import prepare, sample_models
 
-    run = prepare(study_toml(samples, 64, n_modes))
+    run = prepare(study_toml(samples, CHUNK, n_modes))
     values = run.settings.draw(run.nominal, np.arange(samples))
     return run, [sample_models(run, {p: v[k] for p, v in values.items()}) for k in range(samples)]
 
@@ -244,15 +245,16 @@ def main(argv=None) -> int:
     n_inproc = 256 if q else 1000  # in-process rate, median of `repeats`
     repeats = 1 if q else 3
     memory_ns = (64, 640) if q else (1000, 10_000)
-    chunks = (16, 64) if q else (8, 32, 64, 128)
+    chunks = (16, 64) if q else (8, 16, 32, 64, 128)
     n_scale = {1: 64, 2: 64, 3: 16, 4: 8} if q else {1: 128, 2: 128, 3: 32, 4: 16}
 
     print(f"jax {jax.__version__}, backend {jax.default_backend()}, float64", flush=True)
-    batched = batched_rate(n_inproc, 64, repeats=repeats)
+    batched = batched_rate(n_inproc, CHUNK, repeats=repeats)
     print(
-        f"batched in-process (chunks of 64): {batched['samples_per_s']:.2f} samples/s", flush=True
+        f"batched in-process (chunks of {CHUNK}): {batched['samples_per_s']:.2f} samples/s",
+        flush=True,
     )
-    pool = pool_rate(n_main, 64, 2)
+    pool = pool_rate(n_main, CHUNK, 2)
     print(f"batched on 2 local worker processes, {n_main} samples: {pool['samples_per_s']:.2f}/s")
     loop = loop_rate(16 if q else 64, repeats=3)
     print(f"loop of single solves: {loop['samples_per_s']:.2f} samples/s", flush=True)
@@ -260,7 +262,7 @@ def main(argv=None) -> int:
     print(f"loop of single simulate calls: {sim_loop['samples_per_s']:.2f} samples/s", flush=True)
     scipy = scipy_rate(2 if q else 5)
     print(f"loop of scipy solve_ivp: {scipy['samples_per_s']:.3f} samples/s", flush=True)
-    memory = [peak_rss(n, 64) for n in memory_ns]
+    memory = [peak_rss(n, CHUNK) for n in memory_ns]
     for m in memory:
         print(
             f"peak RSS for {m['samples']} samples in-process: {m['peak_rss_mb']:.0f} MB "
@@ -270,13 +272,13 @@ def main(argv=None) -> int:
     chunk_scaling = [batched_rate(128 if not q else 4 * c, c) for c in chunks]
     for c in chunk_scaling:
         print(f"chunk {c['chunk_size']}: {c['samples_per_s']:.2f} samples/s", flush=True)
-    n_scaling = [batched_rate(ns, min(ns, 64), n_modes=n) for n, ns in n_scale.items()]
+    n_scaling = [batched_rate(ns, min(ns, CHUNK), n_modes=n) for n, ns in n_scale.items()]
     for c in n_scaling:
         print(f"n = {c['n_modes']}: {c['samples_per_s']:.2f} samples/s", flush=True)
 
     data = {
         "benchmark": "montecarlo",
-        "study": tomllib.loads(study_toml(n_main, 64)),
+        "study": tomllib.loads(study_toml(n_main, CHUNK)),
         "batched": batched,
         "pool_2_workers": pool,
         "loop": loop,

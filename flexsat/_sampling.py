@@ -60,7 +60,7 @@ _DIST_PARAMS = {
 _MC_KEYS: dict[str, tuple[str, Any]] = {
     "samples": ("int", 100),
     "seed": ("int", 0),
-    "chunk_size": ("int", 64),
+    "chunk_size": ("int", 32),
     "series_saves": ("int", 101),
     "capture_threshold": ("number", 0.5),
     "final_window": ("number", 0.25),
@@ -129,7 +129,8 @@ class MonteCarloSettings:
 
     - `samples`: number of samples (>= 1); `seed`: the random seed (>= 0).
     - `chunk_size`: samples per vmapped chunk (>= 1): one compiled program per chunk size,
-      memory proportional to it.
+      memory proportional to it. Default 32: on a CPU the per-sample cost is lowest at 16-32
+      (larger chunks fall out of cache; see the Monte Carlo benchmark).
     - `series_saves`: points of the coarse time series kept per sample (0: none, else >= 2).
     - `capture_threshold`: (rad) a sample is *captured* when its pointing error stays below
       this over the final window of the run; otherwise it *tumbled*.
@@ -140,7 +141,7 @@ class MonteCarloSettings:
 
     samples: int = 100
     seed: int = 0
-    chunk_size: int = 64
+    chunk_size: int = 32
     series_saves: int = 101
     capture_threshold: float = 0.5
     final_window: float = 0.25
