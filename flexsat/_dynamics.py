@@ -139,21 +139,24 @@ def _apply_loads(loads, t, s: State, dcm, c, orbit):
     return torque, fq, aux_dot
 
 
+_SYM3_FROM_6 = np.array([0, 3, 4, 3, 1, 5, 4, 5, 2])  # SYM6 entries -> row-major 3x3
+_SYM6_EYE = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])  # the identity's SYM6 entries
+
+
 def _sym3(v6):
     """The symmetric 3x3 matrix of its 6 entries in ``SYM6`` order."""
-    return jnp.stack(
-        [
-            jnp.stack([v6[0], v6[3], v6[4]]),
-            jnp.stack([v6[3], v6[1], v6[5]]),
-            jnp.stack([v6[4], v6[5], v6[2]]),
-        ]
-    )
+    return v6[_SYM3_FROM_6].reshape(3, 3)
+
+
+def _sym_outer6(u, v):
+    """The ``SYM6`` entries of u v^T (3-vectors), by static slices."""
+    return jnp.concatenate([u * v, u[:1] * v[1:], u[1:2] * v[2:]])
 
 
 def _pairs(u, v):
-    """u_k v_l for the pairs k <= l of ``np.triu_indices`` (the packed quadratic monomials)."""
-    ku, lu = np.triu_indices(u.shape[0])
-    return u[ku] * v[lu]
+    """u_k v_l for the pairs k <= l in ``np.triu_indices`` order (the packed quadratic
+    monomials); static slices rather than a gather, so it fuses into one elementwise kernel."""
+    return jnp.concatenate([u[k] * v[k:] for k in range(u.shape[0])])
 
 
 def inertia_tensor(c: Coefficients, q):
@@ -215,17 +218,7 @@ def forces(c: Coefficients, w, q, qd, k, mu_r3, torque):
     # dT/dq - dV_g/dq through Theta is W : dTheta/dq_k, W = w w^T / 2 - (mu/2r^3)(3 k k^T - E)
     # (its 6 independent entries; the weights of the off-diagonal ones are in fq_matrix); the
     # q'-terms combine into the gyroscopic matrix (dG/dq_k q').w - G'^T w.
-    wk = 0.5 * mu_r3
-    w6 = jnp.stack(
-        [
-            0.5 * w[0] * w[0] - wk * (3.0 * k[0] * k[0] - 1.0),
-            0.5 * w[1] * w[1] - wk * (3.0 * k[1] * k[1] - 1.0),
-            0.5 * w[2] * w[2] - wk * (3.0 * k[2] * k[2] - 1.0),
-            0.5 * w[0] * w[1] - 3.0 * wk * k[0] * k[1],
-            0.5 * w[0] * w[2] - 3.0 * wk * k[0] * k[2],
-            0.5 * w[1] * w[2] - 3.0 * wk * k[1] * k[2],
-        ]
-    )
+    w6 = 0.5 * _sym_outer6(w, w) - (0.5 * mu_r3) * (3.0 * _sym_outer6(k, k) - _SYM6_EYE)
     feats = jnp.concatenate(
         [w6, (q[:, None] * w6[None, :]).reshape(-1), (w[:, None] * qd[None, :]).reshape(-1), q, qd]
     )
