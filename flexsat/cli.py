@@ -195,10 +195,29 @@ def _modes(args) -> int:
     from . import modes
 
     cfg = _config.load_config(args.config)
+    law = cfg.torque_law
+    if law is not None:
+        from ._control import MagneticDamper
+        from ._stability import _laws
+
+        if any(isinstance(x, MagneticDamper) for x in _laws(law)):
+            raise ValueError(
+                "modes: the magnetic damper (control.bdot_gain) is time-varying along the orbit "
+                "and has no constant-coefficient linearisation; set bdot_gain = 0 for the modes"
+            )
+    if cfg.loads:
+        print(
+            "flexsat: note: the environment loads ("
+            + ", ".join(type(x).__name__ for x in cfg.loads)
+            + ") are forcing, not part of the linearisation; the modes are those without them",
+            file=sys.stderr,
+        )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = modes(cfg.satellite, cfg.orbit, cfg.orientation)
+        result = modes(cfg.satellite, cfg.orbit, cfg.orientation, torque_law=law)
     _warn_lines(caught)
+    if law is not None:
+        print("closed loop: the [control] law is included", file=sys.stderr)
     if args.plot:
         from .plots import plot_modes
 

@@ -186,6 +186,27 @@ def test_modes_unstable_warns(tmp_path, capsys):
     assert "unstable" in warning[0]
 
 
+def test_modes_closes_the_control_loop(tmp_path, capsys):
+    # The [control] law enters the linear analysis: a collocated rate loop is stable, the same
+    # gain with the rate sensed at the boom tips destabilizes the antisymmetric bending modes
+    # (tests/test_control.py checks the eigenvalues themselves).
+    stable = {}
+    for sensor in ("hub", "tip"):
+        path = tmp_path / f"{sensor}.toml"
+        path.write_text(
+            f'[booms]\nmodes = 1\n\n[control]\nrate_gain = 2.0\nrate_sensor = "{sensor}"\n'
+        )
+        assert main(["modes", str(path), "--json"]) == 0
+        captured = capsys.readouterr()
+        stable[sensor] = json.loads(captured.out)["stable"]
+        assert "closed loop" in captured.err
+    assert stable == {"hub": True, "tip": False}
+    path = tmp_path / "bdot.toml"
+    path.write_text("[control]\nbdot_gain = 1.0\n")
+    assert main(["modes", str(path)]) == 2
+    assert "control.bdot_gain" in capsys.readouterr().err
+
+
 def test_integration_failure_exit_1(tmp_path, capsys):
     path = tmp_path / "budget.toml"
     path.write_text(SHORT_TOML + "max_steps = 3\n")
