@@ -23,6 +23,11 @@ from ._coefficients import cantilever_frequencies as cantilever_frequencies
 from ._coefficients import coefficients as coefficients
 from ._coefficients import damping_ratio as damping_ratio
 from ._coefficients import modal_integrals as modal_integrals
+from ._control import BiasWheel as BiasWheel
+from ._control import MagneticDamper as MagneticDamper
+from ._control import RateDamping as RateDamping
+from ._control import TiltedDipole as TiltedDipole
+from ._control import rate_damping as rate_damping
 from ._design import DESIGN_VARIABLES as DESIGN_VARIABLES
 from ._design import OBJECTIVES as OBJECTIVES
 from ._design import DesignProblem as DesignProblem
@@ -92,6 +97,9 @@ from ._simulate import initial_state as initial_state
 from ._simulate import quat_from_angles as quat_from_angles
 from ._simulate import simulate as simulate
 from ._simulate import solve as solve
+from ._stability import StabilityMap as StabilityMap
+from ._stability import plot_stability as plot_stability
+from ._stability import stability_map as stability_map
 from ._sun import annual_sun_direction as annual_sun_direction
 from ._sun import illumination as illumination
 from ._thermal import ThermalBending as ThermalBending
