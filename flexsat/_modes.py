@@ -127,6 +127,25 @@ def gauss_legendre(n_points: int):
     return 0.5 * (x + 1.0), 0.5 * w
 
 
+def power_shapes(s, first: int, n: int):
+    """s^p, p = first .. first + n - 1, and their first three derivatives, each (n, m)."""
+    p = jnp.arange(first, first + n, dtype=s.dtype)[:, None]
+
+    def power(k):  # s^(p - k), zero where p < k (a derivative of a lower power)
+        return jnp.where(p >= k, s[None, :] ** jnp.maximum(p - k, 0), 0.0)
+
+    return power(0), p * power(1), p * (p - 1) * power(2), p * (p - 1) * (p - 2) * power(3)
+
+
+def family_mass_ratio(mode_shape: str, mass_ratio):
+    """The tip-mass ratio a beam family's shapes use (0 for ``clamped_free``)."""
+    if mode_shape == "clamped_free_tip":
+        return jnp.asarray(mass_ratio)
+    if mode_shape == "clamped_free":
+        return jnp.zeros_like(jnp.asarray(mass_ratio))
+    raise ValueError(f"mode_shape must be one of {MODE_SHAPES}, got {mode_shape!r}")
+
+
 def mode_functions(mode_shape: str, n: int, mass_ratio, s, n_quad: int = 64):
     """Evaluate the normalised shapes and their first three derivatives at points ``s``.
 
@@ -143,18 +162,8 @@ def mode_functions(mode_shape: str, n: int, mass_ratio, s, n_quad: int = 64):
     """
     s = jnp.asarray(s)
     if mode_shape == "polynomial":
-        p = jnp.arange(2, n + 2, dtype=s.dtype)[:, None]
-        phi = s[None, :] ** p
-        d1 = p * s[None, :] ** (p - 1)
-        d2 = p * (p - 1) * s[None, :] ** (p - 2)
-        d3 = p * (p - 1) * (p - 2) * jnp.where(p >= 3, s[None, :] ** jnp.maximum(p - 3, 0), 0.0)
-        return phi, d1, d2, d3
-    if mode_shape == "clamped_free_tip":
-        mu = jnp.asarray(mass_ratio)
-    elif mode_shape == "clamped_free":
-        mu = jnp.zeros_like(jnp.asarray(mass_ratio))
-    else:
-        raise ValueError(f"mode_shape must be one of {MODE_SHAPES}, got {mode_shape!r}")
+        return power_shapes(s, 2, n)
+    mu = family_mass_ratio(mode_shape, mass_ratio)
     lam = beam_roots(n, mu)
     xq, wq = gauss_legendre(n_quad)
     m = s.shape[0]

@@ -29,9 +29,8 @@ import numpy as np
 from ._attitude import quat_conjugate, quat_multiply
 from ._coefficients import coefficients
 from ._dynamics import NoTorque, Params, vector_field
-from ._linear import equilibrium
+from ._linear import _circular, equilibrium
 from ._observables import pointing_angles
-from ._orbit import Orbit
 from ._parameters import (
     PHYSICAL_PARAMETERS,
     get_vector,
@@ -43,18 +42,6 @@ from ._parameters import (
 from ._simulate import solve
 
 OUTPUTS = ("frequencies", "tip_deflection", "rms_pointing")
-
-
-def _circular(orbit: Orbit) -> Orbit:
-    return Orbit(
-        orbit.mu,
-        orbit.semi_major_axis,
-        jnp.zeros_like(orbit.eccentricity),
-        0.0,
-        inclination=orbit.inclination,
-        raan=orbit.raan,
-        arg_perigee=orbit.arg_perigee,
-    )
 
 
 def smooth_state_matrix(sat, orbit, orientation: str = "along_track"):

@@ -46,7 +46,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._modes import gauss_legendre
+from ._modes import family_mass_ratio, gauss_legendre, power_shapes
 
 
 def _weights(kappa):
@@ -199,18 +199,8 @@ def spring_mode_functions(mode_shape: str, n: int, mass_ratio, kappa, s, n_quad:
     """
     s = jnp.asarray(s)
     if mode_shape == "polynomial":
-        p = jnp.arange(1, n + 1, dtype=s.dtype)[:, None]
-        phi = s[None, :] ** p
-        d1 = p * s[None, :] ** (p - 1)
-        d2 = p * (p - 1) * jnp.where(p >= 2, s[None, :] ** jnp.maximum(p - 2, 0), 0.0)
-        d3 = p * (p - 1) * (p - 2) * jnp.where(p >= 3, s[None, :] ** jnp.maximum(p - 3, 0), 0.0)
-        return phi, d1, d2, d3
-    if mode_shape == "clamped_free_tip":
-        mu = jnp.asarray(mass_ratio)
-    elif mode_shape == "clamped_free":
-        mu = jnp.zeros_like(jnp.asarray(mass_ratio))
-    else:
-        raise ValueError(f"unknown mode_shape {mode_shape!r}")
+        return power_shapes(s, 1, n)
+    mu = family_mass_ratio(mode_shape, mass_ratio)
     kappa = jnp.asarray(kappa)
     lam = spring_roots(n, mu, kappa)
     xq, wq = gauss_legendre(n_quad)
