@@ -25,7 +25,9 @@ def _wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     p = k / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(centre - half, 0.0), min(centre + half, 1.0)
+    # Exactly, lo <= p <= hi; clamp the rounding at p = 0 and p = 1 (centre +- half is 0 or 1
+    # only to the last few ulps there).
+    return min(max(centre - half, 0.0), p), max(min(centre + half, 1.0), p)
 
 
 def summarize_monte_carlo(ds) -> dict:
