@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
+from . import _aero, _control, _thermal
 from ._orbit import Orbit
 from ._sampling import MonteCarloSettings, parse_montecarlo
 from ._satellite import Booms, Hub, Satellite
@@ -140,14 +141,16 @@ _SCHEMA: dict[str, dict[str, str]] = {
     },
 }
 
-_OPTIONAL_TABLES = ("design",)
+# Tables that may be absent (then they are absent from ``raw`` too): [design] and the optional
+# model tables below.
+_OPTIONAL_TABLES = ["design"]
 
-# Optional model tables (issue 5: environment and control models, off unless their table is
-# given). Each entry maps a table name to a builder ``(table: dict, satellite, orbit) -> model``;
-# "load" builders return a ``flexsat.Load`` (added to ``Config.loads``), "torque" builders a
-# torque law (summed into ``Config.torque_law``). The built-in ones are registered in
-# ``_register_builtin_tables`` (one line per model module, each exporting its TOML schema and
-# builder); ``register_model_table`` adds a table's keys to ``_SCHEMA``.
+# Optional model tables (environment and control models, off unless their table is given). Each
+# entry maps a table name to a builder ``(table: dict, satellite, orbit) -> model``; "load"
+# builders return a ``flexsat.Load`` (added to ``Config.loads``), "torque" builders a torque law
+# (summed into ``Config.torque_law``). ``register_model_table`` adds a table's keys to
+# ``_SCHEMA``; flexsat's own model modules export their TOML schema and builder and are
+# registered right below.
 _LOAD_TABLES: dict[str, Any] = {}
 _TORQUE_TABLES: dict[str, Any] = {}
 
@@ -157,32 +160,14 @@ def register_model_table(name: str, schema: dict[str, str], builder, kind: str =
     if kind not in ("load", "torque"):
         raise ValueError(f"kind = {kind!r}: must be 'load' or 'torque'")
     _SCHEMA[name] = dict(schema)
-    if name not in _OPTIONAL_TABLES_LIST:
-        _OPTIONAL_TABLES_LIST.append(name)
+    if name not in _OPTIONAL_TABLES:
+        _OPTIONAL_TABLES.append(name)
     (_LOAD_TABLES if kind == "load" else _TORQUE_TABLES)[name] = builder
 
 
-_OPTIONAL_TABLES_LIST = list(_OPTIONAL_TABLES)
-_BUILTIN_REGISTERED = False
-
-
-def _register_builtin_tables() -> None:
-    """Register the optional model tables of flexsat's own environment and control modules."""
-    global _BUILTIN_REGISTERED
-    if _BUILTIN_REGISTERED:
-        return
-    _BUILTIN_REGISTERED = True
-    # One line per model module, e.g.:
-    # from . import _thermal; register_model_table("thermal", _thermal.TABLE, _thermal.from_table)
-    from . import _aero
-
-    register_model_table("aero", _aero.TABLE, _aero.from_table)
-    from . import _thermal
-
-    register_model_table("thermal", _thermal.TABLE, _thermal.from_table)
-    from . import _control
-
-    register_model_table("control", _control.TABLE, _control.from_table, kind="torque")
+register_model_table("aero", _aero.TABLE, _aero.from_table)
+register_model_table("thermal", _thermal.TABLE, _thermal.from_table)
+register_model_table("control", _control.TABLE, _control.from_table, kind="torque")
 
 
 DESIGN_TOML_EXAMPLE = """\
@@ -271,7 +256,6 @@ def _normalise(name: str, kind: str, v):
 
 def _merge(data: dict) -> dict[str, dict[str, Any]]:
     """Defaults overlaid with ``data``, after checking table and key names and TOML types."""
-    _register_builtin_tables()
     if not isinstance(data, dict):
         got = type(data).__name__
         raise ValueError(f"config: expected a table of tables, got {got}")  # noqa: TRY004
@@ -291,7 +275,7 @@ def _merge(data: dict) -> dict[str, dict[str, Any]]:
                 )
     merged: dict[str, dict[str, Any]] = {}
     for table, kinds in _SCHEMA.items():
-        if table in _OPTIONAL_TABLES_LIST and table not in data:
+        if table in _OPTIONAL_TABLES and table not in data:
             continue
         given = data.get(table, {})
         body = {k: v for k, v in _DEFAULTS.get(table, {}).items() if k in kinds}
