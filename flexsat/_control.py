@@ -244,6 +244,22 @@ class MagneticDamper(eqx.Module):
 
 # --- the optional TOML table [control] ---------------------------------------------------------
 
+
+def component_laws(law) -> tuple:
+    """The individual torque laws of a law (a ``SumTorque``'s terms, or the law itself)."""
+    return law.laws if isinstance(law, SumTorque) else (law,)
+
+
+def check_linearisable(law, command: str, target: str) -> None:
+    """Raise ``ValueError`` if `law` contains the time-varying magnetic damper, which has no
+    constant-coefficient linearisation (`command`, `target`: for the one-line message)."""
+    if law is not None and any(isinstance(x, MagneticDamper) for x in component_laws(law)):
+        raise ValueError(
+            f"{command}: the magnetic damper (control.bdot_gain) is time-varying along the orbit "
+            f"and has no constant-coefficient linearisation; set bdot_gain = 0 for the {target}"
+        )
+
+
 TABLE = {
     "rate_gain": "number_or_vector",
     "rate_sensor": "str",

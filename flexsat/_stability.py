@@ -48,7 +48,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._coefficients import coefficients
-from ._control import BiasWheel, MagneticDamper, RateDamping
+from ._control import BiasWheel, RateDamping, check_linearisable, component_laws
 from ._dynamics import NoTorque, SumTorque
 from ._linear import _circular, state_matrix
 from ._orbit import Orbit
@@ -89,10 +89,6 @@ def parse_grid(text: str):
     return name, np.linspace(lo, hi, n)
 
 
-def _laws(law):
-    return law.laws if isinstance(law, SumTorque) else (law,)
-
-
 def _check_names(names, sat, orbit, law):
     if len(names) != 2 or names[0] == names[1]:
         raise ValueError(f"stability: give two different grid parameters, got {list(names)}")
@@ -102,7 +98,7 @@ def _check_names(names, sat, orbit, law):
             continue
         if name in CONTROL_PARAMETERS:
             cls = CONTROL_PARAMETERS[name]
-            if not any(isinstance(x, cls) for x in _laws(law)):
+            if not any(isinstance(x, cls) for x in component_laws(law)):
                 raise ValueError(
                     f"stability: grid parameter {name} needs that law in the [control] table "
                     f"(give {name.split('.')[1]} a non-zero value)"
@@ -118,11 +114,7 @@ def _check_names(names, sat, orbit, law):
             raise ValueError(f"stability: {name} is a vector; index one entry ({name}[0])")
         if p.name.startswith("initial_"):
             raise ValueError(f"stability: {name} is an initial condition, not a model parameter")
-    if any(isinstance(x, MagneticDamper) for x in _laws(law)):
-        raise ValueError(
-            "stability: the magnetic damper (control.bdot_gain) is time-varying along the orbit "
-            "and has no constant-coefficient linearisation; set bdot_gain = 0 for the map"
-        )
+    check_linearisable(law, "stability", "map")
 
 
 def _apply(sat: Satellite, orbit: Orbit, law, names, values):
@@ -146,7 +138,7 @@ def _apply(sat: Satellite, orbit: Orbit, law, names, values):
         total = jnp.stack([i2 * (1.0 - k3) / den, i2, i2 * (1.0 - k1) / den])
         sat = eqx.tree_at(lambda s: s.hub.inertia, sat, total - booms)
     new_laws = []
-    for x in _laws(law):
+    for x in component_laws(law):
         for name, v in zip(names, values):
             if name == "control.rate_gain" and isinstance(x, RateDamping):
                 x = eqx.tree_at(lambda m: m.gain, x, jnp.broadcast_to(v, jnp.shape(x.gain)))

@@ -195,16 +195,10 @@ def _modes(args) -> int:
     from . import modes
 
     cfg = _config.load_config(args.config)
-    law = cfg.torque_law
-    if law is not None:
-        from ._control import MagneticDamper
-        from ._stability import _laws
+    from ._control import check_linearisable
 
-        if any(isinstance(x, MagneticDamper) for x in _laws(law)):
-            raise ValueError(
-                "modes: the magnetic damper (control.bdot_gain) is time-varying along the orbit "
-                "and has no constant-coefficient linearisation; set bdot_gain = 0 for the modes"
-            )
+    law = cfg.torque_law
+    check_linearisable(law, "modes", "modes")
     if cfg.loads:
         print(
             "flexsat: note: the environment loads ("
