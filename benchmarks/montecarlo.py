@@ -133,18 +133,17 @@ def _models(samples: int, n_modes: int = 2):
     return run, [sample_models(run, {p: v[k] for p, v in values.items()}) for k in range(samples)]
 
 
-def loop_rate(samples: int, repeats: int) -> dict:
+def _loop_of_calls(samples: int, repeats: int, call) -> dict:
+    """Warm samples/s of a Python loop of ``call(model, run)``, one call per sample (the first
+    call, which compiles, is timed apart)."""
     run, models = _models(samples)
-    cfg = run.config
-    ts = run.ts
-    kw = {"rtol": RTOL, "atol": ATOL, "solver": cfg.solver, "max_steps": cfg.max_steps}
     t0 = time.perf_counter()
-    fs.solve(*models[0], ts, **kw)[0].block_until_ready()
+    call(models[0], run)
     compile_s = time.perf_counter() - t0
 
     def loop():
         for m in models:
-            fs.solve(*m, ts, **kw)[0].block_until_ready()
+            call(m, run)
 
     wall, walls = median_time(loop, repeats)
     return {
@@ -153,6 +152,16 @@ def loop_rate(samples: int, repeats: int) -> dict:
         "wall_all_s": walls,
         "first_call_s": compile_s,
     }
+
+
+def loop_rate(samples: int, repeats: int) -> dict:
+    """A Python loop of single ``flexsat.solve`` calls (summaries not included)."""
+
+    def call(model, run):
+        kw = {"rtol": RTOL, "atol": ATOL, "solver": run.config.solver}
+        fs.solve(*model, run.ts, max_steps=run.config.max_steps, **kw)[0].block_until_ready()
+
+    return _loop_of_calls(samples, repeats, call)
 
 
 def scipy_rate(samples: int) -> dict:
@@ -205,31 +214,19 @@ def peak_rss(samples: int, chunk: int) -> dict:
 
 def simulate_loop_rate(samples: int, repeats: int) -> dict:
     """A Python loop of ``flexsat.simulate`` calls (what a user without ``monte_carlo`` writes)."""
-    run, models = _models(samples)
-    cfg = run.config
-    kw = {
-        "duration_s": float(run.ts[-1]),
-        "saves": len(run.ts),
-        "rtol": RTOL,
-        "atol": ATOL,
-        "solver": cfg.solver,
-        "max_steps": cfg.max_steps,
-    }
-    t0 = time.perf_counter()
-    fs.simulate(*models[0], **kw)
-    compile_s = time.perf_counter() - t0
 
-    def loop():
-        for m in models:
-            fs.simulate(*m, **kw)
+    def call(model, run):
+        fs.simulate(
+            *model,
+            duration_s=float(run.ts[-1]),
+            saves=len(run.ts),
+            rtol=RTOL,
+            atol=ATOL,
+            solver=run.config.solver,
+            max_steps=run.config.max_steps,
+        )
 
-    wall, walls = median_time(loop, repeats)
-    return {
-        "samples": samples,
-        "samples_per_s": samples / wall,
-        "wall_all_s": walls,
-        "first_call_s": compile_s,
-    }
+    return _loop_of_calls(samples, repeats, call)
 
 
 def main(argv=None) -> int:
