@@ -3,8 +3,10 @@
 A run is a ``Config`` with a ``[montecarlo]`` table (``flexsat._sampling``). Its samples are cut
 into chunks of ``chunk_size``; each chunk is one call of one compiled program: ``flexsat.solve``
 vmapped over the stacked ``Satellite``, ``Orbit`` and ``InitialConditions`` of its samples (the
-last chunk is padded to the same shape, so a run compiles once per process). Memory is bounded by
-the chunk size. Each sample gives:
+last chunk is padded to the same shape, so a run compiles once per process). A model that no
+dispersion touches (the satellite of a study of initial states and orbits, say) is passed once
+instead of stacked, which makes the force evaluation's matrix products act on the whole chunk at
+once. Memory is bounded by the chunk size. Each sample gives:
 
 - summaries: `max_pointing_error`, `rms_pointing_error` (rad; the pointing error is the angle
   between the body axis that is nominally along the local vertical and the local vertical),
@@ -109,6 +111,13 @@ class MonteCarloRun:
     final_mask: np.ndarray
 
     @property
+    def shared_models(self) -> tuple[bool, bool]:
+        """Whether the satellite and the orbit are the same for every sample (no dispersion
+        touches them): then a chunk passes them once instead of stacked per sample."""
+        models = {DISPERSIBLE[d.path][0] for d in self.settings.dispersions}
+        return "satellite" not in models, "orbit" not in models
+
+    @property
     def n_chunks(self) -> int:
         return -(-self.settings.samples // self.settings.chunk_size)
 
@@ -211,10 +220,24 @@ def _stack(trees):
     return jax.tree.map(lambda *xs: jnp.asarray(np.stack([np.asarray(x) for x in xs])), *trees)
 
 
+def _model_axes(shared: tuple[bool, bool]):
+    """vmap axes of (satellite, orbit): ``None`` for a model shared by every sample."""
+    return tuple(None if s else 0 for s in shared)
+
+
 @eqx.filter_jit
-def _solve_batch(sats, orbits, ics, ts, solver_kw, torque_law=None, loads=()):
+def _solve_batch(
+    sats, orbits, ics, ts, solver_kw, torque_law=None, loads=(), shared=(False, False)
+):
     """The compiled chunk, part 1: ``solve`` vmapped over the samples (leading axis); the
-    configuration's control law and environment loads (if any) are shared by all samples."""
+    configuration's control law and environment loads (if any) are shared by all samples.
+
+    `shared` (static): whether the satellite and the orbit are one model for the whole chunk
+    (no dispersed parameter changes them) rather than stacked per sample. A shared satellite
+    has one set of coefficient matrices, so under vmap the force evaluation's matrix products
+    act on the whole chunk at once (matrix-matrix products) instead of one small product per
+    sample.
+    """
 
     def one(sat, orbit, ic):
         ys, result, steps = solve(
@@ -224,11 +247,13 @@ def _solve_batch(sats, orbits, ics, ts, solver_kw, torque_law=None, loads=()):
         code = jnp.where(jnp.any(codes), jnp.argmax(codes), CODE_OTHER)
         return ys, code, steps
 
-    return jax.vmap(one)(sats, orbits, ics)
+    return jax.vmap(one, in_axes=(*_model_axes(shared), 0))(sats, orbits, ics)
 
 
 @eqx.filter_jit
-def _summarise_batch(sats, ics, ys, code, ts, series_index, final_mask, threshold):
+def _summarise_batch(
+    sats, ics, ys, code, ts, series_index, final_mask, threshold, shared_satellite=False
+):
     """The compiled chunk, part 2: summaries and coarse series of the saved states.
 
     (Two programs rather than one: together they compile in well under the time XLA takes for
@@ -282,7 +307,7 @@ def _summarise_batch(sats, ics, ys, code, ts, series_index, final_mask, threshol
         }
         return summaries, series
 
-    return jax.vmap(one)(sats, ys, code)
+    return jax.vmap(one, in_axes=(None if shared_satellite else 0, 0, 0))(sats, ys, code)
 
 
 def _failure_text(code: int, t_reached: float, duration: float) -> str:
@@ -323,7 +348,12 @@ def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
             models.append(fallback)
     # Pad to the chunk shape with copies of the last sample: one compiled program per run.
     models += [models[-1]] * (settings.chunk_size - len(models))
-    sats, orbits, ics = (_stack(m) for m in zip(*models))
+    sats, orbits, ics = zip(*models)
+    # Models no dispersion touches are passed once rather than stacked (see _solve_batch).
+    shared = run.shared_models
+    sats = fallback[0] if shared[0] else _stack(sats)
+    orbits = fallback[1] if shared[1] else _stack(orbits)
+    ics = _stack(ics)
     solver_kw = (
         ("rtol", float(cfg.rtol)),
         ("atol", float(cfg.atol)),
@@ -331,7 +361,9 @@ def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
         ("max_steps", int(cfg.max_steps)),
     )
     ts = jnp.asarray(run.ts)
-    ys, code, steps = _solve_batch(sats, orbits, ics, ts, solver_kw, cfg.torque_law, cfg.loads)
+    ys, code, steps = _solve_batch(
+        sats, orbits, ics, ts, solver_kw, cfg.torque_law, cfg.loads, shared
+    )
     summaries, series = _summarise_batch(
         sats,
         ics,
@@ -341,6 +373,7 @@ def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
         jnp.asarray(run.series_index),
         jnp.asarray(run.final_mask),
         float(settings.capture_threshold),
+        shared[0],
     )
     del ys
     n = len(indices)

@@ -13,6 +13,7 @@ import sys
 import time
 import tomllib
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -194,6 +195,63 @@ def test_samples_independent_of_order_and_of_other_dispersions():
     np.testing.assert_array_equal(c["booms.tip_mass"], a["booms.tip_mass"])
     other_seed = fs.draw_samples(text.replace("seed = 7", "seed = 8"), np.arange(N))
     assert not np.array_equal(other_seed["booms.tip_mass"], a["booms.tip_mass"])
+
+
+SHARED = """\
+[booms]
+modes = 1
+
+[simulation]
+orbits = 0.05
+saves = 21
+rtol = 1e-5
+atol = 1e-7
+solver = "tsit5"
+
+[montecarlo]
+samples = 5
+seed = 3
+chunk_size = 5
+series_saves = 6
+
+[montecarlo.dispersions]
+"attitude.rates" = {{ distribution = "normal", mean = 0.0, std = 5e-4 }}
+"attitude.modal_q" = {{ distribution = "uniform", low = 0.0, high = [0.5, 0.0, 0.2, 0.0] }}
+{orbit}"""
+
+
+@pytest.mark.parametrize(
+    "orbit", ["", '"orbit.true_anomaly" = { distribution = "uniform", low = 0.0, high = 1.0 }\n']
+)
+def test_models_no_dispersion_touches_are_shared_and_give_the_stacked_results(orbit):
+    """A study that disperses only the initial state (and the orbit) passes the satellite (and
+    the orbit) to the chunk once instead of stacked per sample; the solutions are those of the
+    stacked, per-sample program."""
+    from flexsat import _montecarlo as mc
+
+    text = SHARED.format(orbit=orbit)
+    run = mc.prepare(text)
+    assert run.shared_models == (True, not orbit)
+    assert mc.prepare(_toml()).shared_models == (False, True)
+    values = run.settings.draw(run.nominal, np.arange(5))
+    models = [mc.sample_models(run, {p: v[k] for p, v in values.items()}) for k in range(5)]
+    sats, orbits, ics = (mc._stack(m) for m in zip(*models))
+    cfg = run.config
+    kw = (("rtol", cfg.rtol), ("atol", cfg.atol), ("solver", cfg.solver), ("max_steps", 3000))
+    ts = jnp.asarray(run.ts)
+    ys, code, steps = mc._solve_batch(sats, orbits, ics, ts, kw)
+    assert (np.asarray(code) == 0).all()
+    out = mc.run_chunk(text, 0)
+    np.testing.assert_array_equal(out["num_steps"], np.asarray(steps))
+    err = np.asarray(jnp.arccos(jnp.clip(1.0 - 2.0 * (ys[..., 1] ** 2 + ys[..., 2] ** 2), -1, 1)))
+    assert np.ptp(err[:, -1]) > 1e-3  # the samples differ
+    # The stacked program's pointing error (the local vertical's tilt, from the quaternion) at
+    # the series times, against the shared program's stored series. The two programs round
+    # their matrix products differently (one product per sample against one for the chunk),
+    # which the adaptive steps carry to ~1e-9 of the solution, far inside the solver's rtol.
+    np.testing.assert_allclose(
+        out["pointing_error"], err[:, run.series_index], rtol=1e-7, atol=1e-12
+    )
 
 
 def test_distributions():
