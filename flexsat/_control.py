@@ -300,8 +300,9 @@ def from_table(table: dict, satellite: Satellite, orbit: Orbit):
     if np.any(np.asarray(gain) != 0):
         laws.append(law.for_satellite(satellite) if sensor == "tip" else law)
     h = table.get("wheel_momentum", 0.0)
-    if BiasWheel(h).momentum != 0:
-        laws.append(BiasWheel(h))
+    wheel = BiasWheel(h)  # checks the momentum
+    if np.any(np.asarray(h, float) != 0):  # the table's value: this builder may run under jit
+        laws.append(wheel)
     field = TiltedDipole(
         table.get("dipole_moment", EARTH_DIPOLE_MOMENT),
         table.get("dipole_tilt", EARTH_DIPOLE_TILT),

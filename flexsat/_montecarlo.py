@@ -227,10 +227,23 @@ def _model_axes(shared: tuple[bool, bool]):
 
 @eqx.filter_jit
 def _solve_batch(
-    sats, orbits, ics, ts, solver_kw, torque_law=None, loads=(), shared=(False, False)
+    sats,
+    orbits,
+    ics,
+    ts,
+    solver_kw,
+    torque_law=None,
+    loads=(),
+    shared=(False, False),
+    model_tables=None,
 ):
-    """The compiled chunk, part 1: ``solve`` vmapped over the samples (leading axis); the
-    configuration's control law and environment loads (if any) are shared by all samples.
+    """The compiled chunk, part 1: ``solve`` vmapped over the samples (leading axis).
+
+    The control law and environment loads: `torque_law` and `loads`, shared by all samples;
+    or, with `model_tables` (the configuration's tables, static), built inside the program for
+    each sample's own satellite and orbit (``flexsat.config.model_tables``), so that a
+    dispersed tip mass or stiffness changes the mode shapes the loads use, and a dispersed
+    orbit the orbital rate of the control law.
 
     `shared` (static): whether the satellite and the orbit are one model for the whole chunk
     (no dispersed parameter changes them) rather than stacked per sample. A shared satellite
@@ -240,6 +253,11 @@ def _solve_batch(
     """
 
     def one(sat, orbit, ic):
+        nonlocal torque_law, loads
+        if model_tables is not None:
+            from .config import model_tables as build
+
+            loads, torque_law = build(model_tables, sat, orbit)
         ys, result, steps = solve(
             sat, orbit, ic, ts, torque_law=torque_law, loads=loads, **dict(solver_kw)
         )
@@ -361,8 +379,17 @@ def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
         ("max_steps", int(cfg.max_steps)),
     )
     ts = jnp.asarray(run.ts)
+    per_sample = (cfg.loads or cfg.torque_law is not None) and not all(shared)
     ys, code, steps = _solve_batch(
-        sats, orbits, ics, ts, solver_kw, cfg.torque_law, cfg.loads, shared
+        sats,
+        orbits,
+        ics,
+        ts,
+        solver_kw,
+        None if per_sample else cfg.torque_law,
+        () if per_sample else cfg.loads,
+        shared,
+        cfg.raw if per_sample else None,
     )
     summaries, series = _summarise_batch(
         sats,

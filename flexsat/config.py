@@ -165,6 +165,31 @@ def register_model_table(name: str, schema: dict[str, str], builder, kind: str =
     (_LOAD_TABLES if kind == "load" else _TORQUE_TABLES)[name] = builder
 
 
+def model_tables(raw: dict, satellite: Satellite, orbit: Orbit) -> tuple[tuple, Any]:
+    """The optional models of a configuration's tables, built for a satellite and an orbit.
+
+    **Arguments:** `raw`, the configuration's tables (``Config.raw``); the `satellite` and
+    `orbit` the models are for (their mode shapes, stiffness, orbital rate).
+
+    **Returns:** `(loads, torque_law)`: the tuple of ``flexsat.Load`` models of the load tables
+    and the control torque law of the torque tables (``None`` if there is none).
+    """
+    loads = tuple(
+        build(raw[name], satellite, orbit) for name, build in _LOAD_TABLES.items() if name in raw
+    )
+    laws = [
+        build(raw[name], satellite, orbit) for name, build in _TORQUE_TABLES.items() if name in raw
+    ]
+    torque_law = None
+    if len(laws) == 1:
+        torque_law = laws[0]
+    elif laws:
+        from ._dynamics import SumTorque
+
+        torque_law = SumTorque(tuple(laws))
+    return loads, torque_law
+
+
 register_model_table("aero", _aero.TABLE, _aero.from_table)
 register_model_table("thermal", _thermal.TABLE, _thermal.from_table)
 register_model_table("control", _control.TABLE, _control.from_table, kind="torque")
@@ -420,19 +445,7 @@ def parse_config(data: dict) -> Config:
         solver=sim["solver"],
         max_steps=sim["max_steps"],
     )
-    loads = tuple(
-        build(raw[name], satellite, orbit) for name, build in _LOAD_TABLES.items() if name in raw
-    )
-    laws = [
-        build(raw[name], satellite, orbit) for name, build in _TORQUE_TABLES.items() if name in raw
-    ]
-    torque_law = None
-    if len(laws) == 1:
-        torque_law = laws[0]
-    elif laws:
-        from ._dynamics import SumTorque
-
-        torque_law = SumTorque(tuple(laws))
+    loads, torque_law = model_tables(raw, satellite, orbit)
     return Config(
         satellite=satellite,
         orbit=orbit,

@@ -254,6 +254,72 @@ def test_models_no_dispersion_touches_are_shared_and_give_the_stacked_results(or
     )
 
 
+MODELS = """\
+[booms]
+modes = 1
+mount_angle = 0.3
+
+[simulation]
+orbits = 0.05
+saves = 21
+rtol = 1e-8
+atol = 1e-10
+solver = "tsit5"
+
+[thermal]
+
+[control]
+rate_gain = 2.0
+rate_sensor = "tip"
+
+[montecarlo]
+samples = 3
+seed = 1
+chunk_size = 3
+series_saves = 21
+
+[montecarlo.dispersions]
+"booms.tip_mass" = { distribution = "uniform", low = 1.0, high = 9.0 }
+"orbit.semi_major_axis" = { distribution = "uniform", low = 6.8e6, high = 7.4e6 }
+"""
+
+
+def test_environment_and_control_models_follow_each_samples_satellite_and_orbit():
+    """With a dispersed tip mass and orbit, each sample's thermal load (mode slopes from the
+    tip-mass ratio) and tip-sensed rate damper (tip slopes, orbital rate) are those built for
+    its own satellite and orbit with the public constructors, not the nominal ones."""
+    from flexsat import _montecarlo as mc
+
+    run = mc.prepare(MODELS)
+    cfg = run.config
+    out = mc.run_chunk(MODELS, 0)
+    assert (out["result"] == 0).all()
+    values = run.settings.draw(run.nominal, np.arange(3))
+    duration = float(run.ts[-1])
+    differs = []
+    for k in range(3):
+        sat, orbit, ic = mc.sample_models(run, {p: v[k] for p, v in values.items()})
+        kw = {"duration_s": duration, "saves": len(run.ts), "rtol": 1e-8, "atol": 1e-10}
+        own = fs.simulate(
+            sat,
+            orbit,
+            ic,
+            loads=(fs.thermal_bending(sat),),
+            torque_law=fs.rate_damping(sat, orbit, 2.0, "tip"),
+            solver="tsit5",
+            **kw,
+        )
+        tips = np.linalg.norm(own.tip_deflection, axis=-1).max(axis=-1)
+        # Two programs (vmapped chunk and single call) of one tolerance-1e-8 solution.
+        np.testing.assert_allclose(out["tip_deflection"][k], tips, rtol=1e-6, atol=1e-9)
+        nominal = fs.simulate(
+            sat, orbit, ic, loads=cfg.loads, torque_law=cfg.torque_law, solver="tsit5", **kw
+        )
+        tips_nominal = np.linalg.norm(nominal.tip_deflection, axis=-1).max(axis=-1)
+        differs.append(np.max(np.abs(tips_nominal - tips)) / np.max(tips))
+    assert max(differs) > 1e-3  # the nominal satellite's models would give other answers
+
+
 def test_distributions():
     """Moments and bounds of each distribution over 4000 draws (tolerances ~4 sigma)."""
     table = {
