@@ -18,6 +18,9 @@ second of warm runs (compilation reported apart), medians of repeated runs.
 - ``peak_rss_mb``: peak resident memory of a fresh process running N samples at chunk size 32,
   for two N ten times apart (flat: memory bounded by the chunk, not the sample count).
 - ``chunk_scaling``, ``n_scaling``: batched samples/s against the chunk size and against n.
+- ``deployment``: the same rows for a study of deployment errors only (initial angles, rates and
+  boom deflections dispersed, the satellite fixed): a chunk then passes one satellite to all its
+  samples, so the force evaluation's matrix products act on the whole chunk at once.
 """
 
 from __future__ import annotations
@@ -46,7 +49,26 @@ RTOL, ATOL = 1e-6, 1e-9
 CHUNK = 32  # flexsat's default chunk size
 
 
-def study_toml(samples: int, chunk: int, n_modes: int = 2, seed: int = 0) -> str:
+_DISPERSIONS = {
+    # Uncertain boom properties and initial state: every sample has its own coefficient matrices.
+    "parameters": """\
+"booms.tip_mass" = { distribution = "truncated_normal", mean = 5.0, std = 0.25, low = 0.0 }
+"booms.log_decrement" = { distribution = "lognormal", median = 0.03, sigma = 0.3 }
+"attitude.angles" = { distribution = "normal", mean = [0.1, 0.02, 0.05], std = 0.02 }
+"attitude.rates" = { distribution = "normal", mean = 0.0, std = 2e-5 }
+""",
+    # Deployment errors only (attitude, rates, boom deflections): one satellite for all samples.
+    "deployment": """\
+"attitude.angles" = { distribution = "normal", mean = [0.1, 0.02, 0.05], std = 0.02 }
+"attitude.rates" = { distribution = "normal", mean = 0.0, std = 2e-5 }
+"attitude.modal_q" = { distribution = "normal", mean = 0.0, std = 0.01 }
+""",
+}
+
+
+def study_toml(
+    samples: int, chunk: int, n_modes: int = 2, seed: int = 0, study: str = "parameters"
+) -> str:
     return f"""\
 [booms]
 modes = {n_modes}
@@ -64,28 +86,28 @@ chunk_size = {chunk}
 series_saves = 51
 
 [montecarlo.dispersions]
-"booms.tip_mass" = {{ distribution = "truncated_normal", mean = 5.0, std = 0.25, low = 0.0 }}
-"booms.log_decrement" = {{ distribution = "lognormal", median = 0.03, sigma = 0.3 }}
-"attitude.angles" = {{ distribution = "normal", mean = [0.1, 0.02, 0.05], std = 0.02 }}
-"attitude.rates" = {{ distribution = "normal", mean = 0.0, std = 2e-5 }}
-"""
+{_DISPERSIONS[study]}"""
 
 
-def batched_rate(samples: int, chunk: int, n_modes: int = 2, repeats: int = 1) -> dict:
+def batched_rate(
+    samples: int, chunk: int, n_modes: int = 2, repeats: int = 1, study: str = "parameters"
+) -> dict:
     """Warm samples/s of ``monte_carlo`` in this process (a first small run compiles)."""
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        fs.monte_carlo(study_toml(chunk, chunk, n_modes, seed=99), Path(tmp) / "warm.zarr")
+        warm = study_toml(chunk, chunk, n_modes, seed=99, study=study)
+        fs.monte_carlo(warm, Path(tmp) / "warm.zarr")
         first = time.perf_counter() - t0
         walls = []
         for r in range(repeats):
             store = Path(tmp) / f"run{r}.zarr"
             t0 = time.perf_counter()
-            ds = fs.monte_carlo(study_toml(samples, chunk, n_modes, seed=r), store)
+            ds = fs.monte_carlo(study_toml(samples, chunk, n_modes, seed=r, study=study), store)
             walls.append(time.perf_counter() - t0)
         failed = int((ds["result"].values != 0).sum())
     wall = statistics.median(walls)
     return {
+        "study": study,
         "samples": samples,
         "chunk_size": chunk,
         "n_modes": n_modes,
@@ -97,7 +119,7 @@ def batched_rate(samples: int, chunk: int, n_modes: int = 2, repeats: int = 1) -
     }
 
 
-def pool_rate(samples: int, chunk: int, workers: int) -> dict:
+def pool_rate(samples: int, chunk: int, workers: int, study: str = "parameters") -> dict:
     """Warm samples/s of ``monte_carlo`` on a local pool of `workers` processes (Dask)."""
     from distributed import Client, LocalCluster
 
@@ -109,13 +131,15 @@ def pool_rate(samples: int, chunk: int, workers: int) -> dict:
         Client(cluster) as client,
     ):
         t0 = time.perf_counter()
-        warm = study_toml(chunk * workers, chunk, seed=99)
+        warm = study_toml(chunk * workers, chunk, seed=99, study=study)
         fs.monte_carlo(warm, Path(tmp) / "warm.zarr", client=client)
         first = time.perf_counter() - t0
         t0 = time.perf_counter()
-        fs.monte_carlo(study_toml(samples, chunk), Path(tmp) / "run.zarr", client=client)
+        text = study_toml(samples, chunk, study=study)
+        fs.monte_carlo(text, Path(tmp) / "run.zarr", client=client)
         wall = time.perf_counter() - t0
     return {
+        "study": study,
         "samples": samples,
         "chunk_size": chunk,
         "workers": workers,
@@ -125,18 +149,18 @@ def pool_rate(samples: int, chunk: int, workers: int) -> dict:
     }
 
 
-def _models(samples: int, n_modes: int = 2):
+def _models(samples: int, n_modes: int = 2, study: str = "parameters"):
     from flexsat._montecarlo import prepare, sample_models
 
-    run = prepare(study_toml(samples, CHUNK, n_modes))
+    run = prepare(study_toml(samples, CHUNK, n_modes, study=study))
     values = run.settings.draw(run.nominal, np.arange(samples))
     return run, [sample_models(run, {p: v[k] for p, v in values.items()}) for k in range(samples)]
 
 
-def _loop_of_calls(samples: int, repeats: int, call) -> dict:
+def _loop_of_calls(samples: int, repeats: int, call, study: str = "parameters") -> dict:
     """Warm samples/s of a Python loop of ``call(model, run)``, one call per sample (the first
     call, which compiles, is timed apart)."""
-    run, models = _models(samples)
+    run, models = _models(samples, study=study)
     t0 = time.perf_counter()
     call(models[0], run)
     compile_s = time.perf_counter() - t0
@@ -147,6 +171,7 @@ def _loop_of_calls(samples: int, repeats: int, call) -> dict:
 
     wall, walls = median_time(loop, repeats)
     return {
+        "study": study,
         "samples": samples,
         "samples_per_s": samples / wall,
         "wall_all_s": walls,
@@ -212,7 +237,7 @@ def peak_rss(samples: int, chunk: int) -> dict:
     return {"samples": samples, "chunk_size": chunk, **json.loads(out.stdout.splitlines()[-1])}
 
 
-def simulate_loop_rate(samples: int, repeats: int) -> dict:
+def simulate_loop_rate(samples: int, repeats: int, study: str = "parameters") -> dict:
     """A Python loop of ``flexsat.simulate`` calls (what a user without ``monte_carlo`` writes)."""
 
     def call(model, run):
@@ -226,7 +251,7 @@ def simulate_loop_rate(samples: int, repeats: int) -> dict:
             max_steps=run.config.max_steps,
         )
 
-    return _loop_of_calls(samples, repeats, call)
+    return _loop_of_calls(samples, repeats, call, study)
 
 
 def main(argv=None) -> int:
@@ -272,6 +297,17 @@ def main(argv=None) -> int:
     n_scaling = [batched_rate(ns, min(ns, CHUNK), n_modes=n) for n, ns in n_scale.items()]
     for c in n_scaling:
         print(f"n = {c['n_modes']}: {c['samples_per_s']:.2f} samples/s", flush=True)
+    # The deployment study: one satellite shared by every sample of a chunk.
+    dep = "deployment"
+    dep_batched = batched_rate(n_inproc, CHUNK, repeats=repeats, study=dep)
+    print(f"deployment, in-process: {dep_batched['samples_per_s']:.2f} samples/s", flush=True)
+    dep_pool = pool_rate(n_main, CHUNK, 2, study=dep)
+    print(f"deployment, 2 workers: {dep_pool['samples_per_s']:.2f} samples/s", flush=True)
+    dep_loop = simulate_loop_rate(8 if q else 32, repeats=3, study=dep)
+    print(f"deployment, simulate loop: {dep_loop['samples_per_s']:.2f} samples/s", flush=True)
+    dep_chunks = [batched_rate(128 if not q else 4 * c, c, study=dep) for c in chunks]
+    for c in dep_chunks:
+        print(f"deployment, chunk {c['chunk_size']}: {c['samples_per_s']:.2f}/s", flush=True)
 
     data = {
         "benchmark": "montecarlo",
@@ -291,6 +327,15 @@ def main(argv=None) -> int:
         "peak_rss_ratio": memory[-1]["peak_rss_mb"] / memory[0]["peak_rss_mb"],
         "chunk_scaling": chunk_scaling,
         "n_scaling": n_scaling,
+        "deployment": {
+            "study": tomllib.loads(study_toml(n_main, CHUNK, study=dep)),
+            "batched": dep_batched,
+            "pool_2_workers": dep_pool,
+            "simulate_loop": dep_loop,
+            "speedup_vs_simulate_loop": dep_batched["samples_per_s"] / dep_loop["samples_per_s"],
+            "pool_speedup_vs_simulate_loop": dep_pool["samples_per_s"] / dep_loop["samples_per_s"],
+            "chunk_scaling": dep_chunks,
+        },
         "quick": bool(q),
         "machine": machine(),
     }
@@ -299,8 +344,10 @@ def main(argv=None) -> int:
         f"speedup vs solve loop {data['speedup_vs_loop']:.2f}x in-process, "
         f"{data['pool_speedup_vs_loop']:.2f}x on 2 workers; vs simulate loop "
         f"{data['speedup_vs_simulate_loop']:.2f}x / {data['pool_speedup_vs_simulate_loop']:.2f}x; "
-        f"vs scipy {data['speedup_vs_scipy']:.1f}x; peak RSS ratio {data['peak_rss_ratio']:.3f} "
-        f"-> {path}"
+        f"vs scipy {data['speedup_vs_scipy']:.1f}x; peak RSS ratio {data['peak_rss_ratio']:.3f}; "
+        f"deployment study vs its simulate loop "
+        f"{data['deployment']['speedup_vs_simulate_loop']:.2f}x / "
+        f"{data['deployment']['pool_speedup_vs_simulate_loop']:.2f}x -> {path}"
     )
     return 0
 
