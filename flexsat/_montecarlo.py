@@ -126,6 +126,9 @@ class MonteCarloRun:
         return start, min(start + self.settings.chunk_size, self.settings.samples)
 
 
+_NEEDS_ROOT_SPRINGS = ("booms.root_stiffness", "booms.root_damping")
+
+
 def _nominal_values(cfg) -> dict[str, np.ndarray]:
     out = {}
     for path, (model, field) in DISPERSIBLE.items():
@@ -153,6 +156,11 @@ def prepare(config_toml: str) -> MonteCarloRun:
     settings = cfg.montecarlo
     nominal = _nominal_values(cfg)
     for d in settings.dispersions:
+        if d.path in _NEEDS_ROOT_SPRINGS and not cfg.satellite.booms.root_springs:
+            raise ValueError(
+                f"montecarlo.dispersions.{d.path}: the booms of this configuration are clamped; "
+                "give booms.root_stiffness (rotational root springs) to disperse it"
+            )
         shape = nominal[d.path].shape
         for k, v in d.params:
             try:

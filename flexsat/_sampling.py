@@ -39,6 +39,8 @@ DISPERSIBLE: dict[str, tuple[str, str]] = {
     "booms.mount_angle": ("satellite", "booms.mount_angle"),
     "booms.root_offset": ("satellite", "booms.root_offset"),
     "booms.log_decrement": ("satellite", "booms.log_decrement"),
+    "booms.root_stiffness": ("satellite", "booms.root_stiffness"),  # needs root springs
+    "booms.root_damping": ("satellite", "booms.root_damping"),  # needs root springs
     "orbit.mu": ("orbit", "mu"),
     "orbit.semi_major_axis": ("orbit", "semi_major_axis"),
     "orbit.eccentricity": ("orbit", "eccentricity"),

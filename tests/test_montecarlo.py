@@ -13,6 +13,7 @@ import sys
 import time
 import tomllib
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -318,6 +319,60 @@ def test_environment_and_control_models_follow_each_samples_satellite_and_orbit(
         tips_nominal = np.linalg.norm(nominal.tip_deflection, axis=-1).max(axis=-1)
         differs.append(np.max(np.abs(tips_nominal - tips)) / np.max(tips))
     assert max(differs) > 1e-3  # the nominal satellite's models would give other answers
+
+
+SPRINGS = """\
+[booms]
+modes = 1
+root_stiffness = [40.0, 60.0]
+
+[simulation]
+orbits = 0.05
+saves = 21
+rtol = 1e-8
+atol = 1e-10
+solver = "tsit5"
+
+[attitude]
+angles = [0.05, 0.0, 0.02]
+
+[montecarlo]
+samples = 3
+seed = 1
+chunk_size = 3
+series_saves = 21
+
+[montecarlo.dispersions]
+"booms.root_stiffness" = { distribution = "lognormal", median = [40.0, 60.0], sigma = 0.5 }
+"booms.root_damping" = { distribution = "uniform", low = 0.0, high = 2.0 }
+"""
+
+
+def test_root_springs_can_be_dispersed():
+    """Dispersed root springs and dashpots: each sample is the simulation of booms built with
+    its drawn k_r and c_r; clamped booms refuse the dispersion."""
+    from flexsat import _montecarlo as mc
+
+    out = mc.run_chunk(SPRINGS, 0)
+    assert (out["result"] == 0).all()
+    cfg = mc.prepare(SPRINGS).config
+    kr, cr = out["booms.root_stiffness"], out["booms.root_damping"]
+    assert kr.shape == (3, 2) and cr.shape == (3,)
+    tips = []
+    for k in range(3):
+        springs = (jnp.asarray(kr[k]), jnp.asarray(cr[k]))
+        sat = eqx.tree_at(
+            lambda s: (s.booms.root_stiffness, s.booms.root_damping), cfg.satellite, springs
+        )
+        kw = {"orbits": 0.05, "saves": 21, "rtol": 1e-8, "atol": 1e-10, "solver": "tsit5"}
+        traj = fs.simulate(sat, cfg.orbit, cfg.initial, **kw)
+        tips.append(np.linalg.norm(traj.tip_deflection, axis=-1).max(axis=-1))
+    # Two programs (vmapped chunk and single call) of one tolerance-1e-8 solution.
+    np.testing.assert_allclose(out["tip_deflection"], np.array(tips), rtol=1e-6, atol=1e-12)
+    assert np.ptp(out["max_tip_deflection"]) > 0.02 * out["max_tip_deflection"].mean()  # 8%
+    clamped = SPRINGS.replace("root_stiffness = [40.0, 60.0]\n", "")
+    with pytest.raises(ValueError, match="clamped; give booms.root_stiffness"):
+        mc.prepare(clamped)
 
 
 def test_distributions():
