@@ -182,6 +182,16 @@ class Coefficients(eqx.Module):
     lin_rows: jax.Array  # (6 + 3N, N): rows [theta1 (ij; k); g1 (i, l; k)]
     quad_rows: jax.Array  # (6, N(N+1)/2): theta2 (ij; k <= l), off-diagonal pairs doubled
     fq_matrix: jax.Array  # (N, 6 + 6N + 3N + 2N): [theta1 : W | 2 theta2 : q W | gyro | -K | -D]
+    # The same terms regrouped for the fused hot path (``_dynamics.accelerations``), A^-1 folded
+    # in: everything linear in q is one product rows_q @ q, everything linear in q' one product
+    # rows_qd @ q' (the quadratic terms as q . (Theta2 q)), so a force evaluation is two
+    # matrix-vector products plus elementwise work. Row blocks:
+    #   rows_q:  [theta1 (6) | G1 (3N) | Theta2 (6N) | A^-1 G1 (3N) | A^-1 Theta2 (6N) | A^-1 K (N)]
+    #   rows_qd: [theta1 (6) | G1 (3N) | A^-1 G1 (3N) | A^-1 H (3N) | A^-1 D (N)]
+    rows_q: jax.Array  # (6 + 19N, N)
+    rows_qd: jax.Array  # (6 + 10N, N)
+    ainv_g0: jax.Array  # (N, 3): A^-1 G0^T
+    ainv_t1w: jax.Array  # (N, 6): A^-1 (theta1 : W weights)
 
     @property
     def n_coordinates(self) -> int:
@@ -352,7 +362,7 @@ def coefficients(sat: Satellite, n_quad: int = 64) -> Coefficients:
         root_slope=slope,
         boom_frequencies=omega_boom,
         zeta=zeta,
-        **_packed(theta0, theta1, theta2, g1, kmat, dmat),
+        **_packed(theta0, theta1, theta2, g0, g1, kmat, dmat, a_inv),
     )
 
 
@@ -361,7 +371,7 @@ _SYM6_FLAT = np.array([3 * i + j for i, j in SYM6])
 _SYM6_WEIGHT = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])  # W : S = sum_a weight_a W_a S_a
 
 
-def _packed(theta0, theta1, theta2, g1, kmat, dmat):
+def _packed(theta0, theta1, theta2, g0, g1, kmat, dmat, a_inv):
     """The packed coefficient matrices of the force evaluation (see ``Coefficients``)."""
     big_n = kmat.shape[0]
     t1 = theta1.reshape(big_n, 9)[:, _SYM6_FLAT]  # (N, 6)
@@ -369,6 +379,15 @@ def _packed(theta0, theta1, theta2, g1, kmat, dmat):
     ku, lu = np.triu_indices(big_n)
     pair_weight = np.where(ku == lu, 1.0, 2.0)
     gyro = g1.reshape(big_n, 3 * big_n) - g1.transpose(2, 1, 0).reshape(big_n, 3 * big_n)
+    # G[i, l] = g0[i, l] + q_k g1[k, i, l]: rows (i, l), columns k.
+    g_rows = g1.transpose(1, 2, 0).reshape(3 * big_n, big_n)
+    # Theta2 q: rows (a, k), columns l, entries theta2[k, l, a] (symmetric in k, l).
+    t2_rows = t2.transpose(2, 0, 1).reshape(6 * big_n, big_n)
+    # A^-1 G^T[m, i] = sum_k Ainv[m, k] G[i, k]: rows (m, i), columns l (of q_l g1[l, i, k]).
+    ag_rows = jnp.einsum("mk,lik->mil", a_inv, g1).reshape(3 * big_n, big_n)
+    # A^-1 of the gyroscopic term's first part, sum_l g1[k, i, l] q'_l: rows (m, i), columns l.
+    ah_rows = jnp.einsum("mk,kil->mil", a_inv, g1).reshape(3 * big_n, big_n)
+    at2_rows = jnp.einsum("mk,kla->aml", a_inv, t2).reshape(6 * big_n, big_n)
     return {
         "theta0_6": theta0.reshape(9)[_SYM6_FLAT],
         "lin_rows": jnp.concatenate([t1.T, g1.transpose(1, 2, 0).reshape(3 * big_n, big_n)]),
@@ -383,6 +402,10 @@ def _packed(theta0, theta1, theta2, g1, kmat, dmat):
             ],
             axis=1,
         ),
+        "rows_q": jnp.concatenate([t1.T, g_rows, t2_rows, ag_rows, at2_rows, a_inv @ kmat]),
+        "rows_qd": jnp.concatenate([t1.T, g_rows, ag_rows, ah_rows, a_inv @ dmat]),
+        "ainv_g0": a_inv @ g0.T,
+        "ainv_t1w": a_inv @ (t1 * _SYM6_WEIGHT),
     }
 
 

@@ -23,9 +23,12 @@ State vector y (flat, float64): [quaternion (4), w (3), q (N), q' (N), true anom
 auxiliary states of the loads (M)]. M = 0 unless an environment or controller model with states
 of its own (a boom's thermal lag, say) is switched on; see ``Load``.
 
-The hot path (``accelerations``) contracts the precomputed tensors once (Theta2 . q), solves the
-(3+N) system by its block structure (constant A^-1, a 3x3 Schur complement inverted in closed
-form) and so does no general linear algebra.
+The hot path (``accelerations``) regroups the precomputed tensors so that everything linear in
+q is one matrix-vector product and everything linear in q' another (the quadratic terms as
+q . (Theta2 q)), with the constant A^-1 folded into the rows, and solves the (3+N) system by its
+block structure (a 3x3 Schur complement inverted in closed form): no general linear algebra.
+``forces`` and ``solve_accelerations`` are the same equations in their textbook grouping (the
+right-hand side f, then the solve), kept as the reference the hot path is tested against.
 """
 
 from __future__ import annotations
@@ -141,6 +144,7 @@ def _apply_loads(loads, t, s: State, dcm, c, orbit):
 
 _SYM3_FROM_6 = np.array([0, 3, 4, 3, 1, 5, 4, 5, 2])  # SYM6 entries -> row-major 3x3
 _SYM6_EYE = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])  # the identity's SYM6 entries
+_SYM6_WEIGHT = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])  # W : S = sum_a weight_a W_a S_a
 
 
 def _sym3(v6):
@@ -241,6 +245,68 @@ def solve_accelerations(c: Coefficients, f_w, f_q, th, g):
     return wdot, qdd
 
 
+def _theta_g_ag(c: Coefficients, lq, q):
+    """Theta(q), G(q), A^-1 G(q)^T and Theta2 q from lq = rows_q @ q (``accelerations``)."""
+    n = q.shape[0]
+    t2q = lq[6 + 3 * n : 6 + 9 * n].reshape(6, n)  # (Theta2 q)[a, k]
+    th = _sym3(c.theta0_6 + lq[:6] + jnp.sum(t2q * q, axis=1))
+    g = c.g0 + lq[6 : 6 + 3 * n].reshape(3, n)
+    ag = c.ainv_g0 + lq[6 + 9 * n : 6 + 12 * n].reshape(n, 3)
+    return th, g, ag, t2q
+
+
+def schur_complement(c: Coefficients, q):
+    """Theta(q) - G(q) A^-1 G(q)^T (3, 3), the attitude Schur complement of M(q); M(q) is
+    positive definite iff it is (A is)."""
+    th, g, ag, _ = _theta_g_ag(c, c.rows_q @ q, q)
+    return th - jnp.sum(g[:, :, None] * ag[None, :, :], axis=1)
+
+
+def accelerations(c: Coefficients, w, q, qd, k, mu_r3, torque, load_fq=None):
+    """(w', q'') of the equations of motion: ``forces`` and ``solve_accelerations`` fused.
+
+    The hot path of ``vector_field``. The same terms as ``forces`` regrouped (``Coefficients``'
+    `rows_q`, `rows_qd`): everything linear in q is one matrix-vector product and everything
+    linear in q' another; the quadratic terms are q . (Theta2 q), and A^-1 is folded into the
+    rows, so the q-equations arrive already multiplied by A^-1 and the solve is the 3x3 Schur
+    complement alone. Under ``vmap`` that is two batched products where the unfused form has
+    four, and no packing of monomials.
+
+    **Arguments:** as ``forces``, plus `load_fq` (N,) generalized forces of the loads (or None).
+
+    **Returns:** `(w' (3,), q'' (N,))`.
+    """
+    n = q.shape[0]
+    lq = c.rows_q @ q
+    ld = c.rows_qd @ qd
+    th, g, ag, t2q = _theta_g_ag(c, lq, q)  # ag = A^-1 G^T
+    thdot = _sym3(ld[:6] + 2.0 * jnp.sum(t2q * qd, axis=1))
+    gdot = ld[6 : 6 + 3 * n].reshape(3, n)
+    at2q = lq[6 + 12 * n : 6 + 18 * n].reshape(6, n)  # A^-1 (Theta2 q), [a, m]
+    akq = lq[6 + 18 * n :]
+    agdot = ld[6 + 3 * n : 6 + 6 * n].reshape(n, 3)  # A^-1 G'^T
+    ah = ld[6 + 6 * n : 6 + 9 * n].reshape(n, 3)
+    adqd = ld[6 + 9 * n :]
+    h = _mv(th, w) + _mv(g, qd)
+    tau_g = 3.0 * mu_r3 * jnp.cross(k, _mv(th, k))
+    f_w = tau_g + torque - _mv(thdot, w) - _mv(gdot, qd) - jnp.cross(w, h)
+    w6 = 0.5 * _sym_outer6(w, w) - (0.5 * mu_r3) * (3.0 * _sym_outer6(k, k) - _SYM6_EYE)
+    w6w = w6 * _SYM6_WEIGHT
+    # A^-1 f_q: the Theta-derivative terms, the gyroscopic terms, elastic and damping forces.
+    af = (
+        _mv(c.ainv_t1w, w6)
+        + 2.0 * jnp.sum(w6w[:, None] * at2q, axis=0)
+        + _mv(ah - agdot, w)
+        - akq
+        - adqd
+    )
+    if load_fq is not None:
+        af = af + c.a_inv @ load_fq
+    gx = jnp.sum(g[:, :, None] * ag[None, :, :], axis=1)  # G A^-1 G^T
+    wdot = _mv(_inv3(th - gx), f_w - _mv(g, af))
+    return wdot, af - _mv(ag, wdot)
+
+
 class Params(eqx.Module):
     """Everything the vector field needs: coefficients, orbit, torque law and optional loads
     (a tuple of ``Load``; their auxiliary states follow the true anomaly in the state)."""
@@ -263,12 +329,10 @@ def vector_field(t, y, params: Params):
     if params.loads:
         load_torque, load_fq, aux_dot = _apply_loads(params.loads, t, s, dcm, c, params.orbit)
         torque = torque + load_torque
-    f_w, f_q, th, g = forces(c, s.omega, s.q, s.qdot, k, mu_r3, torque)
-    parts = []
-    if params.loads:
-        f_q = f_q + load_fq
-        parts = [aux_dot]
-    wdot, qdd = solve_accelerations(c, f_w, f_q, th, g)
+    wdot, qdd = accelerations(
+        c, s.omega, s.q, s.qdot, k, mu_r3, torque, load_fq if params.loads else None
+    )
+    parts = [aux_dot] if params.loads else []
     return jnp.concatenate(
         [quat_rate(s.quaternion, w_rel), wdot, s.qdot, qdd, jnp.atleast_1d(nudot), *parts]
     )

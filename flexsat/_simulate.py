@@ -20,11 +20,10 @@ from ._coefficients import Coefficients, coefficients
 from ._dynamics import (
     NoTorque,
     Params,
-    coupling_matrix,
-    inertia_tensor,
     jacobi_integral,
     loads_initial_aux,
     mass_matrix,
+    schur_complement,
     split_state,
     tip_positions,
     vector_field,
@@ -182,8 +181,7 @@ def solve(
 
 def _schur_det(coeffs: Coefficients, q):
     """det of the attitude Schur complement Theta - G A^-1 G^T of M(q) (> 0 iff M(q) is PD)."""
-    g = coupling_matrix(coeffs, q)
-    s = inertia_tensor(coeffs, q) - g @ coeffs.a_inv @ g.T
+    s = schur_complement(coeffs, q)
     return s[0] @ jnp.cross(s[1], s[2])
 
 

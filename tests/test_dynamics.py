@@ -492,3 +492,35 @@ def test_jit_equals_no_jit_and_vmap_equals_loop(getkey):
     # XLA may reorder floating-point sums under jit/vmap: agreement to a few ulps of the scale.
     for other in (jit_loop, vm):
         np.testing.assert_allclose(other, loop, rtol=1e-12, atol=1e-14 * np.abs(loop).max())
+
+
+@pytest.mark.parametrize("name", ["swept_n3_damped", "polynomial_swept_n3"])
+def test_fused_accelerations_equal_forces_then_solve(name, getkey):
+    """The hot path (forces regrouped, A^-1 folded in) against the textbook grouping: the
+    right-hand side f of ``forces`` and a dense solve with M(q), with a control torque and a
+    load's generalized force; and its Schur complement against M(q)'s."""
+    from flexsat._dynamics import accelerations, schur_complement
+
+    sat, coeffs, _, _, _ = _case(name)
+    big_n = sat.n_coordinates
+    for _ in range(3):
+        key = getkey()
+        w, q, qd, _, _ = _random_state(key, big_n)
+        k = jax.random.normal(jax.random.fold_in(key, 3), (3,))
+        k = k / jnp.linalg.norm(k)
+        torque = jax.random.normal(jax.random.fold_in(key, 4), (3,))
+        fq_load = jax.random.normal(jax.random.fold_in(key, 5), (big_n,))
+        f_w, f_q, _, _ = fs.forces(coeffs, w, q, qd, k, 0.7, torque)
+        m = np.asarray(fs.mass_matrix(coeffs, q))
+        ref = np.linalg.solve(m, np.concatenate([f_w, f_q + fq_load]))
+        wdot, qdd = accelerations(coeffs, w, q, qd, k, 0.7, torque, fq_load)
+        # A dense solve against a block elimination: both exact to ~cond(M) ulps (polynomial
+        # modes make M(q) worse conditioned than the beam families).
+        tol = 1e-13 * np.linalg.cond(m)
+        assert rel_err(np.asarray(wdot), ref[:3]) < tol
+        assert rel_err(np.asarray(qdd), ref[3:]) < tol
+        schur = m[:3, :3] - m[:3, 3:] @ np.linalg.solve(m[3:, 3:], m[3:, :3])
+        # Theta - G A^-1 G^T cancels: agreement to roundoff of the largest entry.
+        np.testing.assert_allclose(
+            np.asarray(schur_complement(coeffs, q)), schur, atol=1e-11 * np.abs(schur).max()
+        )
