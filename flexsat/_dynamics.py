@@ -39,7 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._attitude import dcm_from_quat, quat_rate
-from ._coefficients import Coefficients
+from ._coefficients import _SYM6_WEIGHT, Coefficients
 from ._orbit import Orbit
 
 
@@ -144,7 +144,6 @@ def _apply_loads(loads, t, s: State, dcm, c, orbit):
 
 _SYM3_FROM_6 = np.array([0, 3, 4, 3, 1, 5, 4, 5, 2])  # SYM6 entries -> row-major 3x3
 _SYM6_EYE = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])  # the identity's SYM6 entries
-_SYM6_WEIGHT = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])  # W : S = sum_a weight_a W_a S_a
 
 
 def _sym3(v6):
@@ -155,6 +154,12 @@ def _sym3(v6):
 def _sym_outer6(u, v):
     """The ``SYM6`` entries of u v^T (3-vectors), by static slices."""
     return jnp.concatenate([u * v, u[:1] * v[1:], u[1:2] * v[2:]])
+
+
+def _energy_weights6(w, k, mu_r3):
+    """The ``SYM6`` entries of W = w w^T / 2 - (mu / 2 r^3)(3 k k^T - E), whose contraction
+    W : dTheta/dq_k is the part of dT/dq_k - dV_g/dq_k that comes through Theta(q)."""
+    return 0.5 * _sym_outer6(w, w) - (0.5 * mu_r3) * (3.0 * _sym_outer6(k, k) - _SYM6_EYE)
 
 
 def _pairs(u, v):
@@ -222,7 +227,7 @@ def forces(c: Coefficients, w, q, qd, k, mu_r3, torque):
     # dT/dq - dV_g/dq through Theta is W : dTheta/dq_k, W = w w^T / 2 - (mu/2r^3)(3 k k^T - E)
     # (its 6 independent entries; the weights of the off-diagonal ones are in fq_matrix); the
     # q'-terms combine into the gyroscopic matrix (dG/dq_k q').w - G'^T w.
-    w6 = 0.5 * _sym_outer6(w, w) - (0.5 * mu_r3) * (3.0 * _sym_outer6(k, k) - _SYM6_EYE)
+    w6 = _energy_weights6(w, k, mu_r3)
     feats = jnp.concatenate(
         [w6, (q[:, None] * w6[None, :]).reshape(-1), (w[:, None] * qd[None, :]).reshape(-1), q, qd]
     )
@@ -255,11 +260,15 @@ def _theta_g_ag(c: Coefficients, lq, q):
     return th, g, ag, t2q
 
 
+def _schur(th, g, ag):
+    """Theta - G (A^-1 G^T), from the three blocks of ``_theta_g_ag``."""
+    return th - jnp.sum(g[:, :, None] * ag[None, :, :], axis=1)
+
+
 def schur_complement(c: Coefficients, q):
     """Theta(q) - G(q) A^-1 G(q)^T (3, 3), the attitude Schur complement of M(q); M(q) is
     positive definite iff it is (A is)."""
-    th, g, ag, _ = _theta_g_ag(c, c.rows_q @ q, q)
-    return th - jnp.sum(g[:, :, None] * ag[None, :, :], axis=1)
+    return _schur(*_theta_g_ag(c, c.rows_q @ q, q)[:3])
 
 
 def accelerations(c: Coefficients, w, q, qd, k, mu_r3, torque, load_fq=None):
@@ -290,7 +299,7 @@ def accelerations(c: Coefficients, w, q, qd, k, mu_r3, torque, load_fq=None):
     h = _mv(th, w) + _mv(g, qd)
     tau_g = 3.0 * mu_r3 * jnp.cross(k, _mv(th, k))
     f_w = tau_g + torque - _mv(thdot, w) - _mv(gdot, qd) - jnp.cross(w, h)
-    w6 = 0.5 * _sym_outer6(w, w) - (0.5 * mu_r3) * (3.0 * _sym_outer6(k, k) - _SYM6_EYE)
+    w6 = _energy_weights6(w, k, mu_r3)
     w6w = w6 * _SYM6_WEIGHT
     # A^-1 f_q: the Theta-derivative terms, the gyroscopic terms, elastic and damping forces.
     af = (
@@ -302,8 +311,7 @@ def accelerations(c: Coefficients, w, q, qd, k, mu_r3, torque, load_fq=None):
     )
     if load_fq is not None:
         af = af + c.a_inv @ load_fq
-    gx = jnp.sum(g[:, :, None] * ag[None, :, :], axis=1)  # G A^-1 G^T
-    wdot = _mv(_inv3(th - gx), f_w - _mv(g, af))
+    wdot = _mv(_inv3(_schur(th, g, ag)), f_w - _mv(g, af))
     return wdot, af - _mv(ag, wdot)
 
 
