@@ -234,24 +234,14 @@ def _model_axes(shared: tuple[bool, bool]):
 
 
 @eqx.filter_jit
-def _solve_batch(
-    sats,
-    orbits,
-    ics,
-    ts,
-    solver_kw,
-    torque_law=None,
-    loads=(),
-    shared=(False, False),
-    model_tables=None,
-):
+def _solve_batch(sats, orbits, ics, ts, solver_kw, shared=(False, False), model_tables=None):
     """The compiled chunk, part 1: ``solve`` vmapped over the samples (leading axis).
 
-    The control law and environment loads: `torque_law` and `loads`, shared by all samples;
-    or, with `model_tables` (the configuration's tables, static), built inside the program for
-    each sample's own satellite and orbit (``flexsat.config.model_tables``), so that a
-    dispersed tip mass or stiffness changes the mode shapes the loads use, and a dispersed
-    orbit the orbital rate of the control law.
+    `model_tables` (static): the configuration's optional model tables
+    (``flexsat.config.present_model_tables``), or ``None``. Their control law and environment
+    loads are built inside the program for each sample's own satellite and orbit
+    (``flexsat.config.model_tables``), so that a dispersed tip mass or stiffness changes the
+    mode shapes the loads use, and a dispersed orbit the orbital rate of the control law.
 
     `shared` (static): whether the satellite and the orbit are one model for the whole chunk
     (no dispersed parameter changes them) rather than stacked per sample. A shared satellite
@@ -261,7 +251,7 @@ def _solve_batch(
     """
 
     def one(sat, orbit, ic):
-        nonlocal torque_law, loads
+        loads, torque_law = (), None
         if model_tables is not None:
             from .config import model_tables as build
 
@@ -387,18 +377,12 @@ def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
         ("max_steps", int(cfg.max_steps)),
     )
     ts = jnp.asarray(run.ts)
-    per_sample = (cfg.loads or cfg.torque_law is not None) and not all(shared)
-    ys, code, steps = _solve_batch(
-        sats,
-        orbits,
-        ics,
-        ts,
-        solver_kw,
-        None if per_sample else cfg.torque_law,
-        () if per_sample else cfg.loads,
-        shared,
-        cfg.raw if per_sample else None,
-    )
+    from .config import present_model_tables
+
+    # Only the model tables are static: other keys (the seed, the sample count) would compile
+    # the program again.
+    tables = present_model_tables(cfg.raw) or None
+    ys, code, steps = _solve_batch(sats, orbits, ics, ts, solver_kw, shared, tables)
     summaries, series = _summarise_batch(
         sats,
         ics,

@@ -165,6 +165,12 @@ def register_model_table(name: str, schema: dict[str, str], builder, kind: str =
     (_LOAD_TABLES if kind == "load" else _TORQUE_TABLES)[name] = builder
 
 
+def present_model_tables(raw: dict) -> dict:
+    """The optional model tables (``[thermal]``, ``[aero]``, ``[control]``...) a configuration's
+    tables ``raw`` holds, name -> table; empty if none."""
+    return {name: raw[name] for name in (*_LOAD_TABLES, *_TORQUE_TABLES) if name in raw}
+
+
 def model_tables(raw: dict, satellite: Satellite, orbit: Orbit) -> tuple[tuple, Any]:
     """The optional models of a configuration's tables, built for a satellite and an orbit.
 
