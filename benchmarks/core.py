@@ -115,7 +115,7 @@ def main(argv=None) -> int:
     scipy_wall, _ = median_time(scipy_run, max(1, repeats // 2))
     pitch_diff = None
     if sc.success:
-        from flexsat._attitude import angles_from_dcm, dcm_from_quat
+        from flexsat._physics._attitude import angles_from_dcm, dcm_from_quat
 
         p_sc = np.array(
             [float(angles_from_dcm(dcm_from_quat(jnp.asarray(y[:4])))[0]) for y in sc.y.T]

@@ -150,11 +150,11 @@ def pool_rate(samples: int, chunk: int, workers: int, study: str = "parameters")
 
 
 def _models(samples: int, n_modes: int = 2, study: str = "parameters"):
-    from flexsat._montecarlo import prepare, sample_models
+    from flexsat._montecarlo import dispersed_models, prepare
 
     run = prepare(study_toml(samples, CHUNK, n_modes, study=study))
     values = run.settings.draw(run.nominal, np.arange(samples))
-    return run, [sample_models(run, {p: v[k] for p, v in values.items()}) for k in range(samples)]
+    return run, [dispersed_models(run, {p: v[k] for p, v in values.items()}) for k in range(samples)]
 
 
 def _loop_of_calls(samples: int, repeats: int, call, study: str = "parameters") -> dict:

@@ -1,12 +1,13 @@
-"""Batched Monte Carlo dispersion runs: vmapped chunks, a crash-safe store, Dask scale-out.
+"""Batched Monte Carlo dispersion runs: the runner (chunks, a crash-safe store, Dask scale-out).
 
-A run is a ``Config`` with a ``[montecarlo]`` table (``flexsat._sampling``). Its samples are cut
-into chunks of ``chunk_size``; each chunk is one call of one compiled program: ``flexsat.solve``
-vmapped over the stacked ``Satellite``, ``Orbit`` and ``InitialConditions`` of its samples (the
-last chunk is padded to the same shape, so a run compiles once per process). A model that no
-dispersion touches (the satellite of a study of initial states and orbits, say) is passed once
-instead of stacked, which makes the force evaluation's matrix products act on the whole chunk at
-once. Memory is bounded by the chunk size. Each sample gives:
+A run is a ``Config`` with a ``[montecarlo]`` table (``flexsat._studies._sampling``). Its samples
+are cut into chunks of ``chunk_size``; each chunk is one call of one compiled program
+(``flexsat._studies._montecarlo``): ``flexsat.solve`` vmapped over the stacked ``Satellite``,
+``Orbit`` and ``InitialConditions`` of its samples (the last chunk is padded to the same shape,
+so a run compiles once per process). A model that no dispersion touches (the satellite of a
+study of initial states and orbits, say) is passed once instead of stacked, which makes the
+force evaluation's matrix products act on the whole chunk at once. Memory is bounded by the
+chunk size. Each sample gives:
 
 - summaries: `max_pointing_error`, `rms_pointing_error` (rad; the pointing error is the angle
   between the body axis that is nominally along the local vertical and the local vertical),
@@ -38,72 +39,32 @@ import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
-import diffrax
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from . import _store
-from ._attitude import dcm_from_quat, nominal_dcm
-from ._coefficients import coefficients
-from ._dynamics import tip_positions
-from ._sampling import DISPERSIBLE, MonteCarloSettings
-from ._simulate import solve
-
-# result code -> (name, meaning). 0..: diffrax's results as flexsat names them; INVALID: the
-# drawn parameters were out of the model's range (never integrated).
-_DIFFRAX_RESULTS = (
-    "successful",
-    "max_steps_reached",
-    "dt_min_reached",
-    "event_occurred",
-    "nonfinite",
-    "singular",
-    "breakdown",
-    "stagnation",
-    "nonlinear_max_steps_reached",
-    "nonlinear_divergence",
-    "max_steps_rejected",
-    "internal_error",
+from ._studies._montecarlo import (
+    CODE_INVALID,
+    RESULT_CODES,
+    SERIES,
+    SUMMARIES,
+    failure_text,
+    sample_models,
+    solve_batch,
+    stack,
+    summarise_batch,
 )
-_DIFFRAX_RESULTS = tuple(n for n in _DIFFRAX_RESULTS if hasattr(diffrax.RESULTS, n))
-CODE_OTHER = len(_DIFFRAX_RESULTS)  # a diffrax result not listed above
-CODE_NONFINITE_STATE = CODE_OTHER + 1  # "successful" but a non-finite state was saved
-CODE_INVALID = 100
-_REASONS = {
-    "max_steps_reached": "max_steps reached (raise simulation.max_steps or loosen rtol/atol)",
-    "event_occurred": (
-        "the boom deformation left the range of the small-deformation (second-order) model "
-        "(mass matrix nearly singular) or the state became non-finite"
-    ),
-}
-RESULT_CODES: dict[int, str] = {i: n for i, n in enumerate(_DIFFRAX_RESULTS)}
-RESULT_CODES[CODE_OTHER] = "other_solver_failure"
-RESULT_CODES[CODE_NONFINITE_STATE] = "nonfinite_state"
-RESULT_CODES[CODE_INVALID] = "invalid_parameters"
-
-SUMMARIES = {
-    "max_pointing_error": ("rad", "largest pointing error (local-vertical axis tilt)"),
-    "rms_pointing_error": ("rad", "RMS pointing error over the run"),
-    "max_tip_deflection": ("m", "largest tip displacement of either boom"),
-    "final_libration_amplitude": ("rad", "largest pointing error over the final window"),
-    "t_reached": ("s", "last save time reached by the integration"),
-}
-SERIES = {
-    "pointing_error": ("rad", "pointing error (local-vertical axis tilt)"),
-    "pitch": ("rad", "pitch angle from the nominal orientation"),
-    "yaw": ("rad", "yaw angle from the nominal orientation"),
-    "roll": ("rad", "roll angle from the nominal orientation"),
-    "tip_deflection": ("m", "largest tip displacement of either boom"),
-}
+from ._studies._sampling import DISPERSIBLE, MonteCarloSettings
+from ._version import __version__
+from .config import Config, parse_config
 
 
 @dataclasses.dataclass(frozen=True)
 class MonteCarloRun:
     """Everything a chunk needs, built once per process from the configuration text."""
 
-    config: object  # flexsat.config.Config
+    config: Config
     settings: MonteCarloSettings
     nominal: dict
     ts: np.ndarray
@@ -148,8 +109,6 @@ def prepare(config_toml: str) -> MonteCarloRun:
     **Raises:** ``ValueError`` if the configuration is invalid or has no ``[montecarlo]`` table,
     or a distribution's parameters do not fit the shape of the parameter they disperse.
     """
-    from .config import parse_config
-
     cfg = parse_config(tomllib.loads(config_toml))
     if cfg.montecarlo is None:
         raise ValueError("config: a Monte Carlo run needs a [montecarlo] table")
@@ -181,167 +140,24 @@ def prepare(config_toml: str) -> MonteCarloRun:
     return MonteCarloRun(cfg, settings, nominal, ts, series_index, final_mask)
 
 
-def _replace(module, **changes):
-    """A copy of an equinox Module with fields changed, through its constructor (so checked)."""
-    kwargs = {f.name: getattr(module, f.name) for f in dataclasses.fields(module)}
-    kwargs.update(changes)
-    return type(module)(**kwargs)
-
-
-def sample_models(run: MonteCarloRun, values: dict[str, np.ndarray]):
+def dispersed_models(run: MonteCarloRun, values: dict[str, np.ndarray]):
     """The (satellite, orbit, initial) of one sample's dispersed values (path -> value).
 
     **Raises:** ``ValueError`` (the models' own one-line message) if a value is out of range.
     """
-    cfg = run.config
     changes: dict[str, dict] = {"hub": {}, "booms": {}, "orbit": {}, "initial": {}}
     for path, value in values.items():
         model, field = DISPERSIBLE[path]
         key = field.split(".")[0] if model == "satellite" else model
-        name = field.split(".")[-1]
-        changes[key][name] = value
-    sat = cfg.satellite
-    if changes["hub"] or changes["booms"]:
-        sat = _replace(
-            sat,
-            hub=_replace(sat.hub, **changes["hub"]) if changes["hub"] else sat.hub,
-            booms=_replace(sat.booms, **changes["booms"]) if changes["booms"] else sat.booms,
-        )
-    orbit = _replace(cfg.orbit, **changes["orbit"]) if changes["orbit"] else cfg.orbit
-    ic = _replace(cfg.initial, **changes["initial"]) if changes["initial"] else cfg.initial
-    return sat, orbit, ic
+        changes[key][field.split(".")[-1]] = value
+    cfg = run.config
+    return sample_models((cfg.satellite, cfg.orbit, cfg.initial), changes)
 
 
 def draw_samples(config_toml: str, indices) -> dict[str, np.ndarray]:
     """The dispersed parameter values of samples `indices` (path -> (len, *shape) array)."""
     run = prepare(config_toml)
     return run.settings.draw(run.nominal, indices)
-
-
-def _pointing_axis(orientation: str):
-    c_nom = np.asarray(nominal_dcm(orientation))
-    axis = int(np.argmax(np.abs(c_nom[:, 2])))
-    return axis, float(np.sign(c_nom[axis, 2]))
-
-
-def _stack(trees):
-    return jax.tree.map(lambda *xs: jnp.asarray(np.stack([np.asarray(x) for x in xs])), *trees)
-
-
-def _model_axes(shared: tuple[bool, bool]):
-    """vmap axes of (satellite, orbit): ``None`` for a model shared by every sample."""
-    return tuple(None if s else 0 for s in shared)
-
-
-@eqx.filter_jit
-def _solve_batch(sats, orbits, ics, ts, solver_kw, shared=(False, False), model_tables=None):
-    """The compiled chunk, part 1: ``solve`` vmapped over the samples (leading axis).
-
-    `model_tables` (static): the configuration's optional model tables
-    (``flexsat.config.present_model_tables``), or ``None``. Their control law and environment
-    loads are built inside the program for each sample's own satellite and orbit
-    (``flexsat.config.model_tables``), so that a dispersed tip mass or stiffness changes the
-    mode shapes the loads use, and a dispersed orbit the orbital rate of the control law.
-
-    `shared` (static): whether the satellite and the orbit are one model for the whole chunk
-    (no dispersed parameter changes them) rather than stacked per sample. A shared satellite
-    has one set of coefficient matrices, so under vmap the force evaluation's matrix products
-    act on the whole chunk at once (matrix-matrix products) instead of one small product per
-    sample.
-    """
-
-    def one(sat, orbit, ic):
-        loads, torque_law = (), None
-        if model_tables is not None:
-            from .config import model_tables as build
-
-            loads, torque_law = build(model_tables, sat, orbit)
-        ys, result, steps = solve(
-            sat, orbit, ic, ts, torque_law=torque_law, loads=loads, **dict(solver_kw)
-        )
-        codes = jnp.stack([result == getattr(diffrax.RESULTS, n) for n in _DIFFRAX_RESULTS])
-        code = jnp.where(jnp.any(codes), jnp.argmax(codes), CODE_OTHER)
-        return ys, code, steps
-
-    return jax.vmap(one, in_axes=(*_model_axes(shared), 0))(sats, orbits, ics)
-
-
-@eqx.filter_jit
-def _summarise_batch(
-    sats, ics, ys, code, ts, series_index, final_mask, threshold, shared_satellite=False
-):
-    """The compiled chunk, part 2: summaries and coarse series of the saved states.
-
-    (Two programs rather than one: together they compile in well under the time XLA takes for
-    the fused program.)
-    """
-    axis, sign = _pointing_axis(ics.orientation)
-    c_nom = jnp.asarray(nominal_dcm(ics.orientation))
-
-    def one(sat, ys, code):
-        finite = jnp.all(jnp.isfinite(ys), axis=1)
-        code = jnp.where((code == 0) & ~jnp.all(finite), CODE_NONFINITE_STATE, code)
-        ys_safe = jnp.where(finite[:, None], ys, ys[0][None])
-        coeffs = coefficients(sat)
-        big_n = coeffs.n_coordinates
-        undeformed = coeffs.roots + coeffs.length * coeffs.axes
-
-        def per_save(y):
-            dcm = dcm_from_quat(y[:4])
-            row = dcm[axis]
-            err = jnp.arctan2(jnp.sqrt(row[0] ** 2 + row[1] ** 2), sign * row[2])
-            cs = c_nom.T @ dcm
-            yaw = jnp.arcsin(jnp.clip(cs[0, 1], -1.0, 1.0))
-            pitch = jnp.arctan2(-cs[0, 2], cs[0, 0])
-            roll = jnp.arctan2(-cs[2, 1], cs[1, 1])
-            tips = tip_positions(coeffs, y[7 : 7 + big_n]) - undeformed
-            defl = jnp.max(jnp.sqrt(jnp.sum(tips**2, axis=-1)))
-            return err, pitch, yaw, roll, defl
-
-        err, pitch, yaw, roll, defl = jax.vmap(per_save)(ys_safe)
-        nan = jnp.nan
-        w = finite.astype(ys.dtype)
-        final = jnp.where(final_mask & finite, err, -jnp.inf)
-        final_amp = jnp.where(jnp.any(final_mask & finite), jnp.max(final), nan)
-        any_finite = jnp.any(finite)
-
-        def masked_max(v):  # NaN when no save was reached
-            return jnp.where(any_finite, jnp.max(jnp.where(finite, v, -jnp.inf)), nan)
-
-        summaries = {
-            "max_pointing_error": masked_max(err),
-            "rms_pointing_error": jnp.sqrt(jnp.sum(w * err**2) / jnp.sum(w)),
-            "max_tip_deflection": masked_max(defl),
-            "final_libration_amplitude": final_amp,
-            "t_reached": masked_max(ts),
-            "captured": (code == 0) & (final_amp < threshold),
-            "result": code,
-        }
-        series = {
-            name: jnp.where(finite[series_index], v[series_index], nan)
-            for name, v in zip(SERIES, (err, pitch, yaw, roll, defl))
-        }
-        return summaries, series
-
-    return jax.vmap(one, in_axes=(None if shared_satellite else 0, 0, 0))(sats, ys, code)
-
-
-def _failure_text(code: int, t_reached: float, duration: float) -> str:
-    if code == 0:
-        return ""
-    name = RESULT_CODES.get(code, "other_solver_failure")
-    if code == CODE_NONFINITE_STATE:
-        text = "the state became non-finite"
-    elif name in _REASONS:
-        text = _REASONS[name]
-    elif name in _DIFFRAX_RESULTS:
-        msg = diffrax.RESULTS[getattr(diffrax.RESULTS, name)]
-        text = " ".join(msg.split("\n\n")[0].split())
-    else:
-        text = "the solver stopped"
-    if not np.isfinite(t_reached):
-        return f"{name}: {text} (stopped before the first save)"
-    return f"{name}: {text} (stopped after t = {t_reached:.6g} s of {duration:.6g} s)"
 
 
 def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
@@ -355,35 +171,26 @@ def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
     indices = np.arange(start, stop)
     values = settings.draw(run.nominal, indices)
     models, invalid = [], {}
-    fallback = sample_models(run, {p: run.nominal[p] for p in values})
+    fallback = dispersed_models(run, {p: run.nominal[p] for p in values})
     for k in range(len(indices)):
         try:
-            models.append(sample_models(run, {p: v[k] for p, v in values.items()}))
+            models.append(dispersed_models(run, {p: v[k] for p, v in values.items()}))
         except ValueError as err:
             invalid[k] = " ".join(str(err).split())
             models.append(fallback)
     # Pad to the chunk shape with copies of the last sample: one compiled program per run.
     models += [models[-1]] * (settings.chunk_size - len(models))
     sats, orbits, ics = zip(*models)
-    # Models no dispersion touches are passed once rather than stacked (see _solve_batch).
+    # Models no dispersion touches are passed once rather than stacked (see solve_batch).
     shared = run.shared_models
-    sats = fallback[0] if shared[0] else _stack(sats)
-    orbits = fallback[1] if shared[1] else _stack(orbits)
-    ics = _stack(ics)
-    solver_kw = (
-        ("rtol", float(cfg.rtol)),
-        ("atol", float(cfg.atol)),
-        ("solver", cfg.solver),
-        ("max_steps", int(cfg.max_steps)),
-    )
+    sats = fallback[0] if shared[0] else stack(sats)
+    orbits = fallback[1] if shared[1] else stack(orbits)
+    ics = stack(ics)
     ts = jnp.asarray(run.ts)
-    from .config import present_model_tables
-
-    # Only the model tables are static: other keys (the seed, the sample count) would compile
-    # the program again.
-    tables = present_model_tables(cfg.raw) or None
-    ys, code, steps = _solve_batch(sats, orbits, ics, ts, solver_kw, shared, tables)
-    summaries, series = _summarise_batch(
+    ys, code, steps = solve_batch(
+        sats, orbits, ics, ts, cfg.settings, shared, cfg.torque_law, cfg.loads
+    )
+    summaries, series = summarise_batch(
         sats,
         ics,
         ys,
@@ -402,7 +209,7 @@ def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
     out["num_steps"] = out["num_steps"].astype(np.int64)
     failure = np.array(
         [
-            _failure_text(int(c), float(t), float(run.ts[-1]))
+            failure_text(int(c), float(t), float(run.ts[-1]))
             for c, t in zip(out["result"], out["t_reached"])
         ],
         dtype=object,
@@ -489,8 +296,6 @@ def _codes_attr() -> dict:
 
 
 def _init_store(path: Path, run: MonteCarloRun, config_toml: str, overwrite: bool) -> None:
-    from . import __version__
-
     fingerprint = _fingerprint(config_toml)
     if path.exists() and overwrite:
         if not _store.is_store(path):
@@ -540,8 +345,8 @@ def _save(path: Path, run: MonteCarloRun, chunk: int, data: dict) -> None:
 
 def _dask_task(config_toml: str, chunk: int):
     # Dask workers are separate processes: they must enable float64 themselves. The compiled
-    # programs are cached per process (the jit caches of ``_solve_batch`` and
-    # ``_summarise_batch``), so each worker compiles once.
+    # programs are cached per process (the jit caches of ``solve_batch`` and
+    # ``summarise_batch``), so each worker compiles once.
     jax.config.update("jax_enable_x64", True)
     return chunk, run_chunk(config_toml, chunk)
 
@@ -678,10 +483,10 @@ def open_monte_carlo(store: str | Path):
 __all__ = [
     "RESULT_CODES",
     "MonteCarloRun",
+    "dispersed_models",
     "draw_samples",
     "monte_carlo",
     "open_monte_carlo",
     "prepare",
     "run_chunk",
-    "sample_models",
 ]

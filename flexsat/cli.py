@@ -156,7 +156,8 @@ def _warn_lines(caught) -> None:
 
 def _simulate(args) -> int:
     from . import config as _config
-    from . import io, simulate
+    from . import io
+    from ._numerics._simulate import simulate
 
     cfg = _config.load_config(args.config)
     out = Path(args.out)
@@ -192,10 +193,10 @@ def _simulate(args) -> int:
 
 def _modes(args) -> int:
     from . import config as _config
-    from . import modes
+    from ._numerics._linear import modes
 
     cfg = _config.load_config(args.config)
-    from ._control import check_linearisable
+    from ._physics._control import check_linearisable
 
     law = cfg.torque_law
     check_linearisable(law, "modes", "modes")
@@ -297,7 +298,8 @@ def _montecarlo(args) -> int:
 
 def _report(args) -> int:
     from ._montecarlo import open_monte_carlo
-    from ._report import monte_carlo_report, plot_monte_carlo, summarize_monte_carlo
+    from ._studies._report import monte_carlo_report, summarize_monte_carlo
+    from .plots import plot_monte_carlo
 
     ds = open_monte_carlo(args.store).load()
     if args.json:
@@ -322,8 +324,9 @@ def _fit_cmd(args) -> int:
     import xarray as xr
 
     from . import config as _config
-    from . import fit, observations_from_dataset
+    from ._studies._fit import fit, observations_from_dataset, predicted_observables
     from .io import ENGINE
+    from .plots import plot_fit
 
     cfg = _config.load_config(args.config)
     _check_out_dirs(args.out, None if args.no_plot else args.plot)
@@ -352,10 +355,7 @@ def _fit_cmd(args) -> int:
             learning_rate=args.learning_rate,
             max_steps=args.max_steps,
             stages=stages,
-            rtol=cfg.rtol,
-            atol=cfg.atol,
-            solver=cfg.solver,
-            max_solver_steps=cfg.max_steps,
+            settings=cfg.settings.replace(max_steps=cfg.max_steps),
         )
     _warn_lines(caught)
     print(res.table())
@@ -367,47 +367,23 @@ def _fit_cmd(args) -> int:
     Path(args.out).write_text(json.dumps(res.as_dict(), indent=2) + "\n")
     print(f"results      {args.out}")
     if not args.no_plot:
-        print(f"plot         {_plot_fit(cfg, obs, res, args.plot)}")
+        times = np.linspace(0.0, float(obs.times[-1]), 600)
+        curves = {
+            label: predicted_observables(model, times, cfg.settings)
+            for label, model in (
+                ("initial guess", (cfg.satellite, cfg.orbit, cfg.initial)),
+                ("fit", res.model),
+            )
+        }
+        print(f"plot         {plot_fit(obs, curves, times, args.plot)}")
     return EXIT_OK
-
-
-def _plot_fit(cfg, obs, res, path):
-    import jax.numpy as jnp
-
-    from . import coefficients, observables, solve
-    from .plots import _new_figure
-
-    names = obs.variables
-    fig, axes = _new_figure(len(names), 2.6 * len(names) + 1.0)
-    t = np.asarray(obs.times)
-    ts = np.linspace(0.0, float(t[-1]), 600)
-    curves = {}
-    for label, (sat, orbit, ic) in (
-        ("initial guess", (cfg.satellite, cfg.orbit, cfg.initial)),
-        ("fit", res.model),
-    ):
-        ys, _, _ = solve(sat, orbit, ic, jnp.asarray(ts), rtol=cfg.rtol, atol=cfg.atol)
-        curves[label] = observables(coefficients(sat), ys, ic.orientation)
-    for ax, name in zip(axes, names):
-        v = np.asarray(obs.values[name]).reshape(len(t), -1)
-        w = np.asarray(obs.weights[name]).reshape(len(t), -1)
-        for k in range(v.shape[1]):
-            ok = w[:, k] > 0
-            ax.plot(t[ok], v[ok, k], ".", ms=2, color="0.4", label="data" if k == 0 else None)
-            for label, style in (("initial guess", "--"), ("fit", "-")):
-                c = np.asarray(curves[label][name]).reshape(len(ts), -1)[:, k]
-                ax.plot(ts, c, style, lw=1, label=label if k == 0 else None)
-        ax.set_ylabel(name)
-        ax.legend(loc="upper right", fontsize="small")
-    axes[0].set_title("fit: data, initial guess and fitted model")
-    axes[-1].set_xlabel("time (s)")
-    fig.savefig(path, dpi=110)
-    return Path(path)
 
 
 def _design_cmd(args) -> int:
     from . import config as _config
-    from . import design, design_problem, simulate
+    from ._numerics._simulate import simulate
+    from ._studies._design import design, design_problem
+    from .plots import plot_design_convergence, plot_librations
 
     cfg = _config.load_config(args.config)
     if not cfg.design:
@@ -424,9 +400,7 @@ def _design_cmd(args) -> int:
         saves=d.get("saves", 101),
         mass_budget=d.get("mass_budget"),
         min_frequency_ratio=d.get("min_frequency_ratio"),
-        rtol=d.get("rtol", cfg.rtol),
-        atol=d.get("atol", cfg.atol),
-        solver=cfg.solver,
+        settings=cfg.settings.replace(rtol=d.get("rtol"), atol=d.get("atol")),
     )
     res = design(
         problem,
@@ -450,47 +424,21 @@ def _design_cmd(args) -> int:
     Path(args.out).write_text(json.dumps(res.as_dict(), indent=2) + "\n")
     print(f"results      {args.out}")
     if not args.no_plot:
-        from .plots import _new_figure
-
-        fig, (ax,) = _new_figure(1, 3.5)
-        ax.plot(np.arange(1, len(res.history) + 1), res.history, "o-", label="objective / start")
-        ax.plot(
-            np.arange(1, len(res.history) + 1),
-            res.violation_history,
-            "s--",
-            label="max constraint violation",
-        )
-        ax.set_xlabel("outer iteration")
-        ax.legend(fontsize="small")
-        ax.set_title("design convergence")
-        fig.savefig(args.plot, dpi=110)
-        fig, axes = _new_figure(3, 7.0)
+        plot_design_convergence(res, args.plot)
         duration = float(problem.ts[-1])
-        for label, (sat, orbit, ic) in (("initial", problem.base), ("optimum", res.model)):
-            tr = simulate(
-                sat,
-                orbit,
-                ic,
-                duration_s=duration,
-                saves=401,
-                rtol=cfg.rtol,
-                atol=cfg.atol,
-                solver=cfg.solver,
-            )
-            for ax, name in zip(axes, ("pitch", "yaw", "roll")):
-                ax.plot(tr.time / float(orbit.period), np.degrees(getattr(tr, name)), label=label)
-                ax.set_ylabel(f"{name} (deg)")
-        axes[0].legend(fontsize="small")
-        axes[0].set_title("libration before and after the design")
-        axes[-1].set_xlabel("time (orbits)")
-        fig.savefig(args.libration_plot, dpi=110)
+        runs = {
+            label: simulate(*model, duration_s=duration, saves=401, settings=cfg.settings)
+            for label, model in (("initial", problem.base), ("optimum", res.model))
+        }
+        plot_librations(runs, args.libration_plot, "libration before and after the design")
         print(f"plots        {args.plot}, {args.libration_plot}")
     return EXIT_OK
 
 
 def _sensitivity_cmd(args) -> int:
     from . import config as _config
-    from . import sensitivity
+    from ._studies._sensitivity import sensitivity
+    from .plots import plot_sensitivity
 
     cfg = _config.load_config(args.config)
     _check_out_dirs(None if args.no_plot else args.plot)
@@ -504,9 +452,7 @@ def _sensitivity_cmd(args) -> int:
         outputs=args.outputs,
         orbits=orbits,
         saves=min(cfg.saves, 201),
-        rtol=cfg.rtol,
-        atol=cfg.atol,
-        solver=cfg.solver,
+        settings=cfg.settings,
     )
     rank = args.rank
     if rank is None:
@@ -532,15 +478,7 @@ def _sensitivity_cmd(args) -> int:
         for lab, nrm, raw in rows:
             print(f"{lab:<18}  {nrm:14.5g}  {raw:14.5g}")
     if not args.no_plot:
-        from .plots import _new_figure
-
-        fig, (ax,) = _new_figure(1, 4.0)
-        labs = [r[0] for r in rows]
-        vals = [0.0 if not np.isfinite(r[1]) else r[1] for r in rows]
-        ax.barh(labs[::-1], vals[::-1])
-        ax.set_xlabel(f"d ln {rank} / d ln p")
-        ax.set_title(f"sensitivity of {rank}")
-        fig.savefig(args.plot, dpi=110)
+        plot_sensitivity(rows, rank, args.plot)
         if not args.json:
             print(f"plot         {args.plot}")
     return EXIT_OK
@@ -560,7 +498,9 @@ _COMMANDS.update({"montecarlo": _montecarlo, "report": _report})
 
 def _stability_cmd(args) -> int:
     from . import config as _config
-    from ._stability import parse_grid, plot_stability, stability_map
+    from ._studies._stability import parse_grid, stability_map
+    from .io import save_stability_map
+    from .plots import plot_stability
 
     cfg = _config.load_config(args.config)
     _check_out_dirs(args.out, None if args.no_plot else args.plot)
@@ -574,7 +514,7 @@ def _stability_cmd(args) -> int:
     res = stability_map(
         cfg.satellite, cfg.orbit, grid, cfg.orientation, cfg.torque_law, tol=args.tol
     )
-    res.save(args.out)
+    save_stability_map(res, args.out)
     n_stable = int(res.stable.sum())
     print(
         f"grid         {res.names[0]} x {res.names[1]}: {res.stable.size} points, "
@@ -600,7 +540,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     if args.version:
-        from . import __version__
+        from ._version import __version__
 
         print(f"flexsat {__version__}")
         return EXIT_OK
@@ -611,7 +551,7 @@ def main(argv: list[str] | None = None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from . import IntegrationError
+    from ._numerics._simulate import IntegrationError
 
     try:
         return _COMMANDS[args.command](args)

@@ -25,12 +25,14 @@ Dataset attributes: `config_toml` (the full configuration, see ``flexsat.config`
 from __future__ import annotations
 
 import datetime
+import json
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
-from ._satellite import boom_geometry
+from ._numerics._simulate import register_dataset_converter
+from ._physics._satellite import boom_geometry
 
 ENGINE = "h5netcdf"
 
@@ -68,7 +70,7 @@ _VARIABLES = {
 
 
 def _version() -> str:
-    from . import __version__
+    from ._version import __version__
 
     return __version__
 
@@ -150,7 +152,7 @@ def _aux_variables(traj, config_toml: str) -> dict:
         return {}
     import tomllib
 
-    from ._thermal import ThermalBending
+    from ._physics._thermal import ThermalBending
     from .config import parse_config
 
     try:
@@ -197,4 +199,17 @@ def load_results(path: str | Path) -> xr.Dataset:
     return ds
 
 
-__all__ = ["load_results", "save_results", "trajectory_to_dataset"]
+register_dataset_converter(trajectory_to_dataset)
+
+
+def save_stability_map(result, path: str | Path) -> Path:
+    """Write a ``StabilityMap``: JSON for ``.json``, else NetCDF-4."""
+    path = Path(path)
+    if path.suffix == ".json":
+        path.write_text(json.dumps(result.as_dict()) + "\n")
+    else:
+        result.to_xarray().to_netcdf(path, engine=ENGINE)
+    return path
+
+
+__all__ = ["load_results", "save_results", "save_stability_map", "trajectory_to_dataset"]

@@ -1,4 +1,5 @@
-"""Quick-look figures of results datasets and natural modes, written as PNG files.
+"""Every figure flexsat draws, written as PNG files: results datasets, natural modes, Monte
+Carlo reports, stability maps, fits, designs and sensitivities.
 
 Figures are drawn on the Agg canvas directly (``matplotlib.figure.Figure``), never through
 ``pyplot``: nothing here changes matplotlib's global state or its selected backend.
@@ -11,6 +12,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+
+from ._studies._report import summarize_monte_carlo
+from ._studies._stability import StabilityMap, classical_boundaries
 
 
 def _new_figure(nrows: int, height: float) -> tuple[Figure, np.ndarray]:
@@ -129,4 +133,169 @@ def plot_modes(modes, path: str | Path) -> Path:
     return path
 
 
-__all__ = ["plot_modes", "plot_trajectory"]
+def plot_monte_carlo(ds, path: str | Path) -> Path:
+    """Write the report figure: pointing-error envelopes over time, histograms of the tip
+    deflection and the maximum pointing error, and the capture probability (PNG)."""
+    s = summarize_monte_carlo(ds)
+    ok = np.asarray(ds["result"].values) == 0
+    fig = Figure(figsize=(11, 7.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 2)
+    ax = axes[0, 0]
+    if "pointing_error" in ds and ok.any():
+        t = np.asarray(ds["time"].values) / float(ds.attrs["orbital_period_s"])
+        e = np.degrees(np.asarray(ds["pointing_error"].values)[ok])
+        ax.fill_between(
+            t, *np.percentile(e, [0, 100], axis=0), color="C0", alpha=0.15, label="min-max"
+        )
+        ax.fill_between(
+            t, *np.percentile(e, [5, 95], axis=0), color="C0", alpha=0.35, label="5-95 %"
+        )
+        ax.plot(t, np.median(e, axis=0), color="C0", label="median")
+        ax.legend()
+    else:
+        ax.text(0.5, 0.5, "no time series stored", ha="center", transform=ax.transAxes)
+    ax.set(xlabel="time (orbits)", ylabel="pointing error (deg)", title="pointing-error envelope")
+    ax = axes[0, 1]
+    defl = np.asarray(ds["max_tip_deflection"].values)[ok]
+    ax.hist(defl * 1e3, bins=max(5, min(50, int(np.sqrt(max(len(defl), 1))) * 2)), color="C1")
+    ax.set(xlabel="max tip deflection (mm)", ylabel="samples", title="tip deflection")
+    ax = axes[1, 0]
+    mpe = np.degrees(np.asarray(ds["max_pointing_error"].values)[ok])
+    ax.hist(mpe, bins=max(5, min(50, int(np.sqrt(max(len(mpe), 1))) * 2)), color="C2")
+    ax.set(xlabel="max pointing error (deg)", ylabel="samples", title="max pointing error")
+    ax = axes[1, 1]
+    p = s["capture_probability"]
+    lo, hi = s["capture_probability_95"]
+    ax.bar(["captured", "tumbled / failed"], [p, 1 - p], color=["C2", "C3"])
+    ax.errorbar([0], [p], yerr=[[p - lo], [hi - p]], color="k", capsize=6)
+    ax.set(
+        ylim=(0, 1),
+        ylabel="probability",
+        title=f"capture probability {p:.3g} ({s['captured']} of {s['ran']})",
+    )
+    fig.suptitle(f"flexsat Monte Carlo: {s['ran']} samples")
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def plot_stability(result: StabilityMap, path, title: str | None = None) -> Path:
+    """Plot the least-damped mode's damping ratio with the stable region outlined (PNG).
+
+    On a (k1, k3) map the classical rigid-body boundaries are drawn over it (dashed).
+    """
+    from matplotlib.colors import TwoSlopeNorm
+
+    fig = Figure(figsize=(6.4, 5.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    x, y = result.values
+    z = np.clip(result.min_damping, -1.0, 1.0)
+    finite = z[np.isfinite(z)]
+    lo = min(float(finite.min(initial=0.0)), -1e-9)
+    hi = max(float(finite.max(initial=0.0)), 1e-9)
+    mesh = ax.pcolormesh(x, y, z.T, shading="nearest", cmap="RdBu", norm=TwoSlopeNorm(0.0, lo, hi))
+    fig.colorbar(mesh, ax=ax, label="least-damped mode damping ratio")
+    st = result.stable.T.astype(float)
+    ax.contourf(x, y, st, levels=[-0.5, 0.5], colors="none", hatches=["//"])
+    ax.contour(x, y, st, levels=[0.5], colors="k", linewidths=1.2)
+    for values, set_scale in ((x, ax.set_xscale), (y, ax.set_yscale)):
+        v = np.asarray(values)
+        if np.all(v > 0) and len(v) > 2 and np.allclose(np.diff(np.log(v)), np.log(v[1] / v[0])):
+            set_scale("log")
+    if result.names == ("k1", "k3"):
+        k = np.linspace(min(x), max(x), 400)
+        ax.plot(k, k, "g--", lw=1, label="pitch: k1 = k3")
+        ax.axhline(0.0, color="g", ls=":", lw=1)
+        ax.axvline(0.0, color="g", ls=":", lw=1, label="roll-yaw: k1 k3 = 0")
+        kk = np.linspace(-1.0 / 3.0 + 1e-9, -1e-9, 400)
+        ax.plot(kk, classical_boundaries(kk), "m--", lw=1, label="DeBra-Delp curve")
+        ax.set_ylim(min(y), max(y))
+        ax.legend(fontsize="small", loc="upper left")
+    ax.set_xlabel(result.names[0])
+    ax.set_ylabel(result.names[1])
+    ax.set_title(title or "stability map (hatched: unstable; black: boundary)")
+    fig.savefig(path, dpi=110)
+    return Path(path)
+
+
+def plot_fit(obs, curves: dict, times, path: str | Path) -> Path:
+    """The data of a fit against model curves, one panel per observed variable.
+
+    **Arguments:** `obs` the ``Observations``; `curves` {label: observables dict}, e.g. the
+    initial guess and the fitted model (``flexsat._studies._fit.predicted_observables``) on
+    `times` (s); `path` the PNG file.
+    """
+    names = obs.variables
+    fig, axes = _new_figure(len(names), 2.6 * len(names) + 1.0)
+    t = np.asarray(obs.times)
+    times = np.asarray(times)
+    styles = dict(zip(curves, ("--", "-", ":", "-.")))
+    for ax, name in zip(axes, names):
+        v = np.asarray(obs.values[name]).reshape(len(t), -1)
+        w = np.asarray(obs.weights[name]).reshape(len(t), -1)
+        for k in range(v.shape[1]):
+            ok = w[:, k] > 0
+            ax.plot(t[ok], v[ok, k], ".", ms=2, color="0.4", label="data" if k == 0 else None)
+            for label, curve in curves.items():
+                c = np.asarray(curve[name]).reshape(len(times), -1)[:, k]
+                ax.plot(times, c, styles[label], lw=1, label=label if k == 0 else None)
+        ax.set_ylabel(name)
+        ax.legend(loc="upper right", fontsize="small")
+    axes[0].set_title("fit: data, initial guess and fitted model")
+    axes[-1].set_xlabel("time (s)")
+    fig.savefig(path, dpi=110)
+    return Path(path)
+
+
+def plot_design_convergence(result, path: str | Path) -> Path:
+    """The objective (relative to its start) and the largest constraint violation per outer
+    iteration of a ``DesignResult``."""
+    fig, (ax,) = _new_figure(1, 3.5)
+    k = np.arange(1, len(result.history) + 1)
+    ax.plot(k, result.history, "o-", label="objective / start")
+    ax.plot(k, result.violation_history, "s--", label="max constraint violation")
+    ax.set_xlabel("outer iteration")
+    ax.legend(fontsize="small")
+    ax.set_title("design convergence")
+    fig.savefig(path, dpi=110)
+    return Path(path)
+
+
+def plot_librations(runs: dict, path: str | Path, title: str = "libration") -> Path:
+    """Pitch, yaw and roll (deg) over time (orbits) of several runs {label: Trajectory}."""
+    fig, axes = _new_figure(3, 7.0)
+    for label, tr in runs.items():
+        for ax, name in zip(axes, ("pitch", "yaw", "roll")):
+            ax.plot(tr.time / float(tr.orbit.period), np.degrees(getattr(tr, name)), label=label)
+            ax.set_ylabel(f"{name} (deg)")
+    axes[0].legend(fontsize="small")
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("time (orbits)")
+    fig.savefig(path, dpi=110)
+    return Path(path)
+
+
+def plot_sensitivity(rows, output: str, path: str | Path) -> Path:
+    """Bar chart of normalized sensitivities d ln y / d ln p, `rows` as ``Sensitivity.ranked``."""
+    fig, (ax,) = _new_figure(1, 4.0)
+    labs = [r[0] for r in rows]
+    vals = [0.0 if not np.isfinite(r[1]) else r[1] for r in rows]
+    ax.barh(labs[::-1], vals[::-1])
+    ax.set_xlabel(f"d ln {output} / d ln p")
+    ax.set_title(f"sensitivity of {output}")
+    fig.savefig(path, dpi=110)
+    return Path(path)
+
+
+__all__ = [
+    "plot_design_convergence",
+    "plot_fit",
+    "plot_librations",
+    "plot_modes",
+    "plot_monte_carlo",
+    "plot_sensitivity",
+    "plot_stability",
+    "plot_trajectory",
+]

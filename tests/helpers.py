@@ -44,4 +44,39 @@ def tree_allclose(x, y, rtol=1e-10, atol=0.0):
     )
 
 
-__all__ = ["central_difference", "default_like", "jnp", "rel_err", "tree_allclose"]
+# A tiny Monte Carlo study (n = 1, 0.05 orbits, Tsit5 at rtol 1e-5), format(samples=, chunk=).
+MONTE_CARLO_TOML = """\
+[booms]
+modes = 1
+
+[simulation]
+orbits = 0.05
+saves = 21
+rtol = 1e-5
+atol = 1e-7
+solver = "tsit5"
+max_steps = 3000
+
+[montecarlo]
+samples = {samples}
+seed = 7
+chunk_size = {chunk}
+series_saves = 6
+
+[montecarlo.dispersions]
+"booms.tip_mass" = {{ distribution = "normal", mean = 5.0, std = 4.0 }}
+"attitude.rates" = {{ distribution = "normal", mean = 0.0, std = 5e-4 }}
+"booms.log_decrement" = {{ distribution = "lognormal", median = 0.03, sigma = 0.3 }}
+"booms.bending_stiffness" = {{ distribution = "truncated_normal", mean = 5.0, std = 1.0, low = 3.0, high = 7.0 }}
+"attitude.modal_q" = {{ distribution = "uniform", low = 0.0, high = [6.0, 0.0, 0.0, 0.0] }}
+"""
+
+
+__all__ = [
+    "MONTE_CARLO_TOML",
+    "central_difference",
+    "default_like",
+    "jnp",
+    "rel_err",
+    "tree_allclose",
+]

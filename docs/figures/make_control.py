@@ -17,8 +17,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import flexsat as fs
-from flexsat import _control as ctl
-from flexsat._stability import stability_map
+from flexsat._physics import _control as ctl
+from flexsat._studies._stability import stability_map
 
 sat = fs.Satellite(
     fs.Hub(100.0, [10.0, 12.0, 8.0]), fs.Booms(15.0, 0.3, 5.0, 5.0, 0.0, [0.0, 0.5], 0.03, 1)

@@ -14,7 +14,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np
 
 import flexsat as fs
-from flexsat._stability import plot_stability, stability_map
+from flexsat._studies._stability import plot_stability, stability_map
 
 sat = fs.Satellite(
     fs.Hub(50.0, [100.0, 100.0, 100.0]), fs.Booms(1.0, 0.01, 0.0, 10.0, 0.0, [0.0, 0.5], 0.0, 1)

@@ -1,0 +1,101 @@
+"""The integrator's settings: one object, built once (from ``[simulation]`` or by hand) and
+passed to every entry point that integrates (``simulate``, ``solve``, ``fit``, ``design``,
+``sensitivity``, Monte Carlo chunks).
+
+A ``SolverSettings`` is frozen and hashable, so it is a static argument of the compiled
+programs: two runs with equal settings share one compilation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import diffrax
+import numpy as np
+
+from .._physics._checks import check_range
+
+SOLVERS = {
+    "dopri8": diffrax.Dopri8,
+    "dopri5": diffrax.Dopri5,
+    "tsit5": diffrax.Tsit5,
+    "kvaerno5": diffrax.Kvaerno5,
+}
+IMPLICIT_SOLVERS = ("kvaerno5",)
+
+
+def _check_int(name: str, value, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} = {value!r}: must be an integer >= {minimum}")
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverSettings:
+    """How the equations are integrated (the ``[simulation]`` keys of the same names).
+
+    **Arguments:**
+
+    - `rtol`, `atol`: tolerances of the PID step-size controller; `rtol` in (0, 1), `atol` > 0.
+    - `solver`: one of ``SOLVERS``. ``"kvaerno5"`` is implicit, for booms much faster than the
+      orbit.
+    - `max_steps`: the step budget (integer >= 1).
+
+    **Raises:** ``ValueError`` naming the ``simulation.*`` field and its range.
+    """
+
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    solver: str = "dopri8"
+    max_steps: int = 500_000
+
+    def __post_init__(self):
+        check_range("simulation.rtol", self.rtol, gt=0, lt=1)
+        check_range("simulation.atol", self.atol, gt=0)
+        if self.solver not in SOLVERS:
+            raise ValueError(
+                f"simulation.solver = {self.solver!r}: must be one of {', '.join(SOLVERS)}"
+            )
+        _check_int("simulation.max_steps", self.max_steps, 1)
+        # Canonical Python scalars, so that equal settings hash equal (one compilation).
+        object.__setattr__(self, "rtol", float(self.rtol))
+        object.__setattr__(self, "atol", float(self.atol))
+        object.__setattr__(self, "max_steps", int(self.max_steps))
+
+    def replace(self, **changes) -> SolverSettings:
+        """A copy with some settings changed (``None`` values are ignored)."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        return dataclasses.replace(self, **changes) if changes else self
+
+    def diffrax_solver(self):
+        """The diffrax solver instance these settings name."""
+        if self.solver in IMPLICIT_SOLVERS:
+            root = diffrax.VeryChord(rtol=self.rtol * 1e-2, atol=self.atol * 1e-2)
+            return SOLVERS[self.solver](root_finder=root)
+        return SOLVERS[self.solver]()
+
+    def as_dict(self) -> dict:
+        """The settings as ``[simulation]`` keys."""
+        return dataclasses.asdict(self)
+
+
+def resolve_settings(settings: SolverSettings | None, **overrides) -> SolverSettings:
+    """`settings` (default ``SolverSettings()``) with the keyword `overrides` that are not None
+    (the individual ``rtol=``, ``atol=``, ``solver=``, ``max_steps=`` of the entry points)."""
+    return (SolverSettings() if settings is None else settings).replace(**overrides)
+
+
+def run_length_s(orbit, *, duration_s=None, orbits=None, saves=1001) -> float:
+    """Check the run-length settings of ``[simulation]``; return the run length in seconds
+    (default one orbit).
+
+    **Raises:** ``ValueError`` naming the offending ``simulation.*`` field and its range.
+    """
+    if duration_s is not None and orbits is not None:
+        raise ValueError("simulation: give either duration (s) or orbits, not both")
+    if duration_s is None:
+        orbits = 1.0 if orbits is None else orbits
+        check_range("simulation.orbits", orbits, gt=0)
+        duration_s = float(orbits) * float(orbit.period)
+    check_range("simulation.duration", duration_s, gt=0)
+    _check_int("simulation.saves", saves, 2)
+    return float(duration_s)

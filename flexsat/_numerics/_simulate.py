@@ -1,0 +1,306 @@
+"""Time integration with diffrax: the one jit boundary around the solver, and the results.
+
+``solve`` is the pure, differentiable and vmappable core (it returns the saved states and the
+solver's result code); ``simulate`` is the user entry point: it checks the inputs, integrates,
+raises ``IntegrationError`` saying when and why an integration failed, and returns a
+``Trajectory`` whose derived outputs (angles, tip positions, Jacobi integral) are computed from
+the saved states.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._physics._coefficients import Coefficients, coefficients
+from .._physics._dynamics import (
+    Params,
+    jacobi_integral,
+    loads_initial_aux,
+    mass_matrix,
+    schur_complement,
+    split_state,
+    torque_law_or_none,
+    vector_field,
+)
+from .._physics._initial import InitialConditions, initial_state
+from .._physics._observables import state_observables
+from .._physics._orbit import Orbit
+from .._physics._satellite import Satellite
+from ._settings import SolverSettings, resolve_settings, run_length_s
+
+
+class IntegrationError(RuntimeError):
+    """An integration that did not reach its final time."""
+
+
+def solve(
+    sat: Satellite,
+    orbit: Orbit,
+    ic: InitialConditions,
+    ts,
+    *,
+    settings: SolverSettings | None = None,
+    rtol: float | None = None,
+    atol: float | None = None,
+    solver: str | None = None,
+    max_steps: int | None = None,
+    torque_law=None,
+    loads=(),
+    adjoint=None,
+    progress: bool = False,
+):
+    """Integrate the equations of motion and return the states at times ``ts``.
+
+    Pure and differentiable in every array of ``sat``, ``orbit`` and ``ic``; vmappable.
+
+    **Arguments:**
+
+    - `sat`, `orbit`, `ic`: the model and its initial conditions.
+    - `ts`: increasing save times (s) from 0; the integration runs from 0 to ``ts[-1]``.
+    - `settings`: the integrator's ``SolverSettings`` (static; default ``SolverSettings()``);
+      `rtol`, `atol`, `solver`, `max_steps`, where given, override its fields.
+    - `torque_law`: callable Module ``(t, state, dcm, coeffs, orbit) -> torque (3,)`` in N m,
+      body axes (``flexsat.NoTorque``); ``None`` for no control torque.
+    - `loads`: a tuple of ``flexsat.Load`` models (environment, controllers with states); their
+      auxiliary states are appended to the state after the true anomaly.
+    - `adjoint`: a diffrax adjoint; default ``RecursiveCheckpointAdjoint`` (checkpointed reverse
+      mode).
+
+    **Returns:** `(ys, result, num_steps)`: states (len(ts), 8 + 8n + M), diffrax's ``RESULTS`` code
+    and the number of steps taken. Unreached saves are ``inf``.
+    """
+    settings = resolve_settings(settings, rtol=rtol, atol=atol, solver=solver, max_steps=max_steps)
+    return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), adjoint, progress)
+
+
+@eqx.filter_jit
+def _solve(sat, orbit, ic, ts, settings: SolverSettings, torque_law, loads, adjoint, progress):
+    coeffs = coefficients(sat)
+    loads = tuple(loads)
+    params = Params(coeffs, orbit, torque_law_or_none(torque_law), loads)
+    y0 = initial_state(sat, orbit, ic)
+    if loads:
+        y0 = jnp.concatenate([y0, loads_initial_aux(loads, coeffs, orbit)])
+    ts = jnp.asarray(ts, float)
+    det0 = _schur_det(coeffs, jnp.zeros(coeffs.n_coordinates))
+
+    def out_of_range(t, y, args, **kwargs):
+        # Stop before the second-order model's mass matrix becomes singular (deformation too
+        # large for it) or the state stops being finite; ``simulate`` explains which.
+        q = y[7 : 7 + coeffs.n_coordinates]
+        return (_schur_det(coeffs, q) < 1e-6 * det0) | ~jnp.all(jnp.isfinite(y))
+
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(vector_field),
+        settings.diffrax_solver(),
+        t0=0.0,
+        t1=ts[-1],
+        dt0=None,
+        y0=y0,
+        args=params,
+        saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=diffrax.PIDController(rtol=settings.rtol, atol=settings.atol),
+        max_steps=settings.max_steps,
+        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
+        throw=False,
+        progress_meter=diffrax.TqdmProgressMeter() if progress else diffrax.NoProgressMeter(),
+        event=diffrax.Event(out_of_range),
+    )
+    return sol.ys, sol.result, sol.stats["num_steps"]
+
+
+def _schur_det(coeffs: Coefficients, q):
+    """det of the attitude Schur complement Theta - G A^-1 G^T of M(q) (> 0 iff M(q) is PD)."""
+    s = schur_complement(coeffs, q)
+    return s[0] @ jnp.cross(s[1], s[2])
+
+
+@functools.partial(jax.jit, static_argnums=(3, 4))
+def _derived(coeffs: Coefficients, orbit: Orbit, ys, orientation: str, circular: bool):
+    def one(y):
+        obs = state_observables(coeffs, y, orientation)
+        jac = jacobi_integral(coeffs, orbit, y) if circular else jnp.nan
+        return obs, jac
+
+    return jax.vmap(one)(ys)
+
+
+class Trajectory(eqx.Module):
+    """Results of ``simulate``; arrays along a leading time axis. ``to_xarray()`` exports them.
+
+    Fields: `time` (s), `quaternion` (T, 4), `dcm` (T, 3, 3) C[i, j] = x_i . z_j, `pitch`, `yaw`,
+    `roll` (rad), `omega` (T, 3) inertial body rates (rad/s, body axes), `modal_q` (T, 4n) (m),
+    `modal_qdot` (T, 4n) (m/s), `tip_position` (T, 2, 3) body axes relative to the hub's centre
+    of mass (m), `tip_deflection` (T, 2, 3) the same minus the undeformed tip, `jacobi` (T,) the
+    orbiting-frame energy (J; NaN on elliptic orbits, where it is not defined),
+    `true_anomaly` (T,) (rad), `aux` (T, M) the loads' auxiliary states, `num_steps`, the solver settings and the inputs.
+    """
+
+    time: np.ndarray
+    quaternion: np.ndarray
+    dcm: np.ndarray
+    pitch: np.ndarray
+    yaw: np.ndarray
+    roll: np.ndarray
+    omega: np.ndarray
+    modal_q: np.ndarray
+    modal_qdot: np.ndarray
+    tip_position: np.ndarray
+    tip_deflection: np.ndarray
+    jacobi: np.ndarray
+    true_anomaly: np.ndarray
+    aux: np.ndarray
+    num_steps: int
+    rtol: float
+    atol: float
+    solver: str
+    max_steps: int
+    satellite: Satellite
+    orbit: Orbit
+    initial: InitialConditions
+    config_toml: str = ""
+
+    @property
+    def settings(self) -> SolverSettings:
+        """The run's ``SolverSettings`` (its fields are recorded one by one above)."""
+        return SolverSettings(self.rtol, self.atol, self.solver, self.max_steps)
+
+    def to_xarray(self):
+        """An ``xarray.Dataset`` with dimension ``time`` (see ``flexsat.io``)."""
+        return _DATASET_CONVERTER[0](self)
+
+
+# The results layout is the interface's (``flexsat.io.trajectory_to_dataset``): ``flexsat.io``
+# registers it here when it is imported (``import flexsat`` does), so that this layer never
+# imports the one above it.
+_DATASET_CONVERTER: list = []
+
+
+def register_dataset_converter(converter) -> None:
+    """Set the function ``Trajectory.to_xarray`` calls (``flexsat.io`` registers its own)."""
+    _DATASET_CONVERTER[:] = [converter]
+
+
+def _failure_reason(result, coeffs, y_last, max_steps):
+    if result == diffrax.RESULTS.event_occurred:
+        return (
+            "the boom deformation left the range of the small-deformation (second-order) model: "
+            "its mass matrix became (nearly) singular, or the state became non-finite"
+        )
+    if result == diffrax.RESULTS.max_steps_reached:
+        reason = (
+            f"max_steps = {max_steps} reached (raise simulation.max_steps, loosen rtol/atol, or "
+            f"use solver = 'kvaerno5' if the booms are stiff)"
+        )
+    else:
+        reason = f"the solver stopped: {result}"
+    if y_last is not None:
+        big_n = coeffs.n_coordinates
+        s = split_state(y_last, big_n)
+        eig_min = float(np.linalg.eigvalsh(np.asarray(mass_matrix(coeffs, s.q)))[0])
+        if eig_min <= 0:
+            reason += (
+                "; the mass matrix lost positive definiteness: the boom deformation left the "
+                "range of the small-deformation (second-order) model"
+            )
+    return reason
+
+
+def simulate(
+    sat: Satellite,
+    orbit: Orbit,
+    ic: InitialConditions | None = None,
+    *,
+    duration_s: float | None = None,
+    orbits: float | None = None,
+    saves: int = 1001,
+    settings: SolverSettings | None = None,
+    rtol: float | None = None,
+    atol: float | None = None,
+    solver: str | None = None,
+    max_steps: int | None = None,
+    torque_law=None,
+    loads=(),
+    progress: bool = False,
+    config_toml: str = "",
+) -> Trajectory:
+    """Integrate the satellite's attitude and boom motion.
+
+    **Arguments:**
+
+    - `sat`, `orbit`, `ic`: model and initial conditions (``ic=None``: nominal attitude at rest
+      in the orbital frame, undeformed booms).
+    - `duration_s` or `orbits`: length of the run (s, or orbital periods); exactly one (default
+      one orbit).
+    - `saves`: number of equally spaced output times (>= 2), including 0 and the end.
+    - `settings` (and `rtol`, `atol`, `solver`, `max_steps` overriding it), `torque_law`,
+      `loads`: see ``solve``.
+    - `progress`: show a progress bar.
+
+    **Returns:** a ``Trajectory``.
+
+    **Raises:** ``ValueError`` for bad input; ``IntegrationError`` if the solver fails, saying
+    the time reached and why.
+    """
+    ic = InitialConditions() if ic is None else ic
+    duration_s = run_length_s(orbit, duration_s=duration_s, orbits=orbits, saves=saves)
+    settings = resolve_settings(settings, rtol=rtol, atol=atol, solver=solver, max_steps=max_steps)
+    ts = np.linspace(0.0, float(duration_s), int(saves))
+    ys, result, num_steps = solve(
+        sat,
+        orbit,
+        ic,
+        ts,
+        settings=settings,
+        torque_law=torque_law,
+        loads=tuple(loads),
+        progress=progress,
+    )
+    ys = np.asarray(ys)
+    coeffs = coefficients(sat)
+    finite = np.all(np.isfinite(ys), axis=1)
+    if result != diffrax.RESULTS.successful or not finite.all():
+        n_ok = int(np.argmin(finite)) if not finite.all() else len(ts)
+        t_reached = ts[n_ok - 1] if n_ok > 0 else 0.0
+        y_last = ys[n_ok - 1] if n_ok > 0 else None
+        reason = (
+            _failure_reason(result, coeffs, y_last, settings.max_steps)
+            if result != diffrax.RESULTS.successful
+            else "the state became non-finite"
+        )
+        raise IntegrationError(
+            f"integration failed after t = {t_reached:.6g} s of {duration_s:.6g} s "
+            f"(last good save {n_ok} of {len(ts)}): {reason}"
+        )
+    circular = bool(float(orbit.eccentricity) == 0.0)
+    obs, jac = _derived(coeffs, orbit, jnp.asarray(ys), ic.orientation, circular)
+    obs = {name: np.asarray(v) for name, v in obs.items()}
+    big_n = sat.n_coordinates
+    return Trajectory(
+        time=ts,
+        quaternion=ys[:, 0:4],
+        dcm=obs["dcm"],
+        pitch=obs["pitch"],
+        yaw=obs["yaw"],
+        roll=obs["roll"],
+        omega=ys[:, 4:7],
+        modal_q=ys[:, 7 : 7 + big_n],
+        modal_qdot=ys[:, 7 + big_n : 7 + 2 * big_n],
+        tip_position=obs["tip_position"],
+        tip_deflection=obs["tip_deflection"],
+        jacobi=np.asarray(jac),
+        true_anomaly=ys[:, 7 + 2 * big_n],
+        aux=ys[:, 8 + 2 * big_n :],
+        num_steps=int(num_steps),
+        **settings.as_dict(),
+        satellite=sat,
+        orbit=orbit,
+        initial=ic,
+        config_toml=config_toml,
+    )

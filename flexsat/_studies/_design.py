@@ -1,0 +1,361 @@
+"""Design: gradient-based sizing of the booms (length, tip mass; optionally EJ, mounting angle).
+
+Problem: minimize f(x) / f(x0) subject to g_i(x) <= 0 and bounds, where x are the design
+variables and f one of ``OBJECTIVES`` over a run of K orbits (typically eccentric, where the orbit
+forces the libration):
+
+- ``rms_pointing``: sqrt(mean(pitch^2 + yaw^2 + roll^2)) (rad);
+- ``peak_pointing``: max over the saves of sqrt(pitch^2 + yaw^2 + roll^2) (rad);
+- ``tip_deflection``: RMS magnitude of the boom-tip deflection (m).
+
+The boom's mass per metre is held at its material value (the start's ``mass / length``), so a
+longer boom is heavier. Constraints (each optional, normalized to O(1)):
+
+- mass budget: total mass / budget - 1 <= 0;
+- frequency ratio: 1 - omega_b / (ratio n) <= 0, with omega_b the first boom bending frequency
+  (the fourth natural frequency: the three lowest are the libration modes when the booms are
+  stiffer than the orbit) and n the mean motion.
+
+Constraint method: the augmented Lagrangian (Powell-Hestenes-Rockafellar) for inequalities,
+L = f + sum_i [max(0, lambda_i + rho g_i)^2 - lambda_i^2] / (2 rho), minimized by L-BFGS or Adam
+in the transformed space of ``flexsat._parameters`` (log space; bounds by a logistic map, so they
+hold at every iterate), then lambda_i <- max(0, lambda_i + rho g_i) and rho grows while the
+violation does not shrink. It converges to a KKT point with exact multipliers and without the
+ill-conditioning of a pure penalty; the multipliers say which constraints are active.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._numerics._parameters import (
+    get_vector,
+    labels,
+    make_transform,
+    model_tuple,
+    parse_parameters,
+    set_vector,
+)
+from .._numerics._settings import SolverSettings, resolve_settings
+from .._numerics._simulate import solve
+from .._physics._coefficients import coefficients
+from .._physics._observables import observables
+from ._optim import optimizer_by_name, optimizer_step
+from ._sensitivity import natural_frequencies
+
+OBJECTIVES = ("rms_pointing", "peak_pointing", "tip_deflection")
+DESIGN_VARIABLES = ("length", "tip_mass", "bending_stiffness", "mount_angle")
+
+
+class DesignProblem(eqx.Module):
+    """The design problem: objective and constraints as pure functions of the design vector x.
+
+    Build with ``design_problem``; ``objective(x)`` (the raw objective, SI), ``constraints(x)``
+    (normalized g, <= 0 feasible), ``model(x)``.
+    """
+
+    base: tuple
+    params: tuple = eqx.field(static=True)
+    objective_name: str = eqx.field(static=True)
+    ts: jax.Array
+    mass_per_length: jax.Array
+    mass_budget: jax.Array | None
+    frequency_ratio: jax.Array | None
+    settings: SolverSettings = eqx.field(static=True)
+
+    def model(self, x):
+        model = set_vector(self.base, self.params, x)
+        sat = model[0]
+        sat = eqx.tree_at(lambda s: s.booms.mass, sat, self.mass_per_length * sat.booms.length)
+        return (sat, model[1], model[2])
+
+    def objective(self, x):
+        sat, orbit, ic = self.model(x)
+        ys, result, _ = solve(sat, orbit, ic, self.ts, settings=self.settings)
+        obs = observables(coefficients(sat), ys, ic.orientation)
+        ang2 = obs["pitch"] ** 2 + obs["yaw"] ** 2 + obs["roll"] ** 2
+        if self.objective_name == "rms_pointing":
+            val = jnp.sqrt(jnp.mean(ang2))
+        elif self.objective_name == "peak_pointing":
+            val = jnp.sqrt(jnp.max(ang2))
+        else:
+            val = jnp.sqrt(jnp.mean(jnp.sum(obs["tip_deflection"] ** 2, axis=(1, 2)) / 2))
+        return jnp.where(result == diffrax.RESULTS.successful, val, jnp.inf)
+
+    def first_bending_frequency(self, x):
+        sat, orbit, ic = self.model(x)
+        return natural_frequencies(sat, orbit, ic.orientation)[3]
+
+    def constraints(self, x):
+        sat, orbit, _ = self.model(x)
+        g = []
+        if self.mass_budget is not None:
+            g.append(sat.total_mass / self.mass_budget - 1.0)
+        if self.frequency_ratio is not None:
+            n_rate = orbit.mean_motion
+            g.append(1.0 - self.first_bending_frequency(x) / (self.frequency_ratio * n_rate))
+        return jnp.stack(g) if g else jnp.zeros(0)
+
+    @property
+    def constraint_names(self) -> list[str]:
+        out = []
+        if self.mass_budget is not None:
+            out.append("mass_budget")
+        if self.frequency_ratio is not None:
+            out.append("frequency_ratio")
+        return out
+
+
+def design_problem(
+    sat,
+    orbit,
+    ic=None,
+    *,
+    variables=("length", "tip_mass"),
+    objective: str = "rms_pointing",
+    orbits: float = 1.0,
+    saves: int = 101,
+    mass_budget: float | None = None,
+    min_frequency_ratio: float | None = None,
+    settings: SolverSettings | None = None,
+    rtol: float | None = None,
+    atol: float | None = None,
+    solver: str | None = None,
+) -> DesignProblem:
+    """The ``DesignProblem`` of a model (see the module docstring for the terms).
+
+    `settings`: the solver's ``SolverSettings`` (default ``SolverSettings()``); `rtol`, `atol`,
+    `solver`, where given, override its fields.
+
+    **Raises:** ``ValueError`` for an unknown objective or variable, or a non-positive budget,
+    ratio or run length.
+    """
+    model = model_tuple(sat, orbit, ic)
+    if objective not in OBJECTIVES:
+        raise ValueError(
+            f"design.objective = {objective!r}: must be one of {', '.join(OBJECTIVES)}"
+        )
+    if isinstance(variables, str):
+        variables = [s.strip() for s in variables.split(",") if s.strip()]
+    for v in variables:
+        if v not in DESIGN_VARIABLES:
+            raise ValueError(
+                f"design.variables: {v!r} is not a design variable ({', '.join(DESIGN_VARIABLES)})"
+            )
+    prm = parse_parameters(variables, model)
+    for name, v in (
+        ("design.mass_budget", mass_budget),
+        ("design.min_frequency_ratio", min_frequency_ratio),
+        ("design.orbits", orbits),
+    ):
+        if v is not None and not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} = {v!r}: must be finite and > 0")
+    if isinstance(saves, bool) or int(saves) < 2:
+        raise ValueError(f"design.saves = {saves!r}: must be an integer >= 2")
+    ts = jnp.linspace(0.0, float(orbits) * float(orbit.period), int(saves))
+    return DesignProblem(
+        base=model,
+        params=tuple(prm),
+        objective_name=objective,
+        ts=ts,
+        mass_per_length=sat.booms.mass / sat.booms.length,
+        mass_budget=None if mass_budget is None else jnp.asarray(float(mass_budget)),
+        frequency_ratio=None
+        if min_frequency_ratio is None
+        else jnp.asarray(float(min_frequency_ratio)),
+        settings=resolve_settings(settings, rtol=rtol, atol=atol, solver=solver),
+    )
+
+
+def _lagrangian(z, transform, problem: DesignProblem, f0, lam, rho):
+    x = transform.to_physical(z)
+    f = problem.objective(x) / f0
+    g = problem.constraints(x)
+    pen = jnp.sum(jnp.maximum(0.0, lam + rho * g) ** 2 - lam**2) / (2.0 * rho)
+    return f + pen
+
+
+@eqx.filter_jit
+def _step(opt, z, state, transform, problem, f0, lam, rho, is_lbfgs):
+    def f(zz):
+        return _lagrangian(zz, transform, problem, f0, lam, rho)
+
+    return optimizer_step(opt, z, state, f, is_lbfgs)
+
+
+@eqx.filter_jit
+def _evaluate(problem: DesignProblem, x):
+    return problem.objective(x), problem.constraints(x)
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignResult:
+    """The outcome of ``design``: `labels`, `initial`, `optimum` (design vectors, SI),
+    `objective_initial`, `objective_optimum`, `constraint_names`, `constraints` (g at the
+    optimum, <= 0 feasible), `multipliers` (> 0: active), `active` (names of the active
+    constraints and bounds), `history` (objective / objective_initial per iteration),
+    `violation_history`, `converged`, `message`, `model` ((sat, orbit, ic) at the optimum)."""
+
+    labels: list
+    initial: np.ndarray
+    optimum: np.ndarray
+    objective_initial: float
+    objective_optimum: float
+    constraint_names: list
+    constraints: np.ndarray
+    multipliers: np.ndarray
+    active: list
+    history: list
+    violation_history: list
+    converged: bool
+    message: str
+    model: tuple
+    total_mass: float
+
+    def as_dict(self) -> dict:
+        return {
+            "variables": {
+                lab: {"initial": float(a), "optimum": float(b)}
+                for lab, a, b in zip(self.labels, self.initial, self.optimum)
+            },
+            "objective_initial": self.objective_initial,
+            "objective_optimum": self.objective_optimum,
+            "constraints": {
+                n: {"g": float(g), "multiplier": float(m)}
+                for n, g, m in zip(self.constraint_names, self.constraints, self.multipliers)
+            },
+            "active": list(self.active),
+            "total_mass_kg": self.total_mass,
+            "history": [float(h) for h in self.history],
+            "converged": self.converged,
+            "message": self.message,
+        }
+
+
+def design(
+    problem: DesignProblem,
+    *,
+    bounds: dict | None = None,
+    optimizer: str = "lbfgs",
+    learning_rate: float = 0.02,
+    inner_steps: int = 30,
+    outer_steps: int = 8,
+    rho: float = 10.0,
+    tol: float = 1e-4,
+) -> DesignResult:
+    """Solve a ``DesignProblem`` by the augmented Lagrangian (see the module docstring).
+
+    **Arguments:** `bounds` {variable: (lo, hi)}; `optimizer` ``"lbfgs"`` or ``"adam"``;
+    `inner_steps` iterations per subproblem; `outer_steps` multiplier updates; `rho` the initial
+    penalty; `tol` feasibility (max g) and stationarity (relative change of x) tolerance.
+
+    **Returns:** a ``DesignResult`` (``converged = False`` with a message if the tolerances were
+    not met; the last feasible-most point is returned).
+    """
+    x0 = np.asarray(get_vector(problem.base, problem.params))
+    transform = make_transform(problem.params, x0, bounds)
+    opt = optimizer_by_name(optimizer, float(learning_rate))
+    is_lbfgs = optimizer == "lbfgs"
+    f0_val, _ = _evaluate(problem, jnp.asarray(x0))
+    f0 = float(f0_val)
+    if not np.isfinite(f0) or f0 <= 0:
+        raise ValueError(f"design: the objective at the start is {f0}; cannot normalize by it")
+    n_g = len(problem.constraint_names)
+    lam = jnp.zeros(n_g)
+    rho_v = float(rho)
+    z = transform.to_internal(jnp.asarray(x0))
+    history, viol_hist = [], []
+    converged, message = False, f"outer_steps = {outer_steps} reached"
+    prev_x = x0
+    prev_viol = np.inf
+    for _ in range(int(outer_steps)):
+        state = opt.init(z)
+        for _ in range(int(inner_steps)):
+            z_new, state, value, grad = _step(
+                opt,
+                z,
+                state,
+                transform,
+                problem,
+                jnp.asarray(f0),
+                lam,
+                jnp.asarray(rho_v),
+                is_lbfgs,
+            )
+            if not np.isfinite(float(value)):
+                break
+            z = z_new
+            if float(jnp.max(jnp.abs(grad))) < 1e-9:
+                break
+        x = transform.to_physical(z)
+        fx, g = _evaluate(problem, x)
+        g = np.asarray(g)
+        history.append(float(fx) / f0)
+        viol = float(np.max(g, initial=0.0))
+        viol_hist.append(viol)
+        lam = jnp.maximum(0.0, lam + rho_v * jnp.asarray(g))
+        x_np = np.asarray(x)
+        step = float(np.max(np.abs(x_np - prev_x) / np.maximum(np.abs(prev_x), 1e-12)))
+        prev_x = x_np
+        if viol <= tol and step <= tol:
+            converged, message = True, "feasible and stationary"
+            break
+        if viol > 0.25 * prev_viol:
+            rho_v *= 4.0
+        prev_viol = viol
+    x = transform.to_physical(z)
+    fx, g = _evaluate(problem, x)
+    g = np.asarray(g)
+    lam = np.asarray(lam)
+    labs = labels(problem.params)
+    active = [n for n, gi, li in zip(problem.constraint_names, g, lam) if li > 0 or gi > -tol]
+    # Bounds hit within 0.1 % of their span.
+    for lab, xi, p_ in zip(labs, np.asarray(x), range(len(labs))):
+        for key, (lo, hi) in (bounds or {}).items():
+            if key == lab:
+                span = (hi - lo) if lo is not None and hi is not None else abs(xi)
+                if lo is not None and xi - lo <= 1e-3 * span:
+                    active.append(f"{lab} >= {lo:g}")
+                if hi is not None and hi - xi <= 1e-3 * span:
+                    active.append(f"{lab} <= {hi:g}")
+    model = problem.model(x)
+    return DesignResult(
+        labels=labs,
+        initial=x0,
+        optimum=np.asarray(x),
+        objective_initial=f0,
+        objective_optimum=float(fx),
+        constraint_names=problem.constraint_names,
+        constraints=g,
+        multipliers=lam,
+        active=active,
+        history=history,
+        violation_history=viol_hist,
+        converged=converged,
+        message=message,
+        model=model,
+        total_mass=float(model[0].total_mass),
+    )
+
+
+def evaluate(problem: DesignProblem, x) -> tuple[float, np.ndarray]:
+    """(objective, constraints) at a design vector x (SI): for grid scans and checks."""
+    f, g = _evaluate(problem, jnp.asarray(x, float))
+    return float(f), np.asarray(g)
+
+
+__all__ = [
+    "DESIGN_VARIABLES",
+    "OBJECTIVES",
+    "DesignProblem",
+    "DesignResult",
+    "design",
+    "design_problem",
+    "evaluate",
+]

@@ -1,0 +1,348 @@
+"""The command line, in process (``main([...])``) and as a program (``python -m flexsat``).
+
+Also the ``flexsat`` console script. One short simulation (0.05 orbits, 21 saves, n = 1) runs
+once per module, in a subprocess; the tests read its results file back. Each compile costs ~10 s,
+so the in-process runs are few.
+"""
+
+import json
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import flexsat as fs
+from flexsat.cli import main
+from flexsat.config import DEFAULT_TOML, load_config, parse_config
+from flexsat.io import load_results
+
+SHORT_TOML = """\
+[booms]
+modes = 1
+
+[simulation]
+orbits = 0.05
+saves = 21
+"""
+
+# name: (dims, units)
+VARIABLES = {
+    "time": (("time",), "s"),
+    "quaternion": (("time", "quaternion_component"), "1"),
+    "dcm": (("time", "body_axis", "orbital_axis"), "1"),
+    "pitch": (("time",), "rad"),
+    "yaw": (("time",), "rad"),
+    "roll": (("time",), "rad"),
+    "omega": (("time", "body_axis"), "rad/s"),
+    "modal_q": (("time", "modal"), "m"),
+    "modal_qdot": (("time", "modal"), "m/s"),
+    "tip_position": (("time", "boom", "body_axis"), "m"),
+    "tip_deflection": (("time", "boom", "body_axis"), "m"),
+    "jacobi": (("time",), "J"),
+    "true_anomaly": (("time",), "rad"),
+}
+
+
+def _run(*args, cwd=None, exe=None):
+    cmd = [exe] if exe else [sys.executable, "-m", "flexsat"]
+    return subprocess.run(
+        [*cmd, *map(str, args)], check=False, capture_output=True, text=True, cwd=cwd, timeout=600
+    )
+
+
+def _one_error_line(stderr: str) -> str:
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    assert lines[0].startswith("flexsat: error: "), stderr
+    assert "Traceback" not in stderr
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def short_config(tmp_path_factory):
+    path = tmp_path_factory.mktemp("config") / "short.toml"
+    path.write_text(SHORT_TOML)
+    return path
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory, short_config):
+    """``python -m flexsat simulate short.toml`` with explicit outputs."""
+    out = tmp_path_factory.mktemp("run")
+    proc = _run(
+        "simulate",
+        short_config,
+        "--out",
+        out / "r.nc",
+        "--plot",
+        out / "r.png",
+        "--no-progress",
+        cwd=out,
+    )
+    return proc, out / "r.nc", out / "r.png"
+
+
+def test_simulate_subprocess(short_run):
+    proc, nc, png = short_run
+    assert proc.returncode == 0, proc.stderr
+    for text in ("duration", "steps", "max |pitch|", "wall time", str(nc), str(png)):
+        assert text in proc.stdout
+    assert nc.stat().st_size > 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_results_file(short_run, short_config):
+    _, nc, _ = short_run
+    with xr.open_dataset(nc, engine="h5netcdf") as ds:
+        ds = ds.load()
+    n_t, big_n = 21, 4
+    for name, (dims, units) in VARIABLES.items():
+        assert name in ds.variables, name
+        assert ds[name].dims == dims, name
+        assert ds[name].attrs["units"] == units, name
+        assert ds[name].attrs["long_name"], name
+    assert ds["modal_q"].shape == (n_t, big_n)
+    assert ds["tip_position"].shape == (n_t, 2, 3)
+    assert ds["dcm"].shape == (n_t, 3, 3)
+
+    # attributes: the configuration parses back to the one run
+    assert ds.attrs["flexsat_version"] == fs.__version__
+    assert ds.attrs["orientation"] == "along_track"
+    assert ds.attrs["created"]
+    cfg = parse_config(tomllib.loads(ds.attrs["config_toml"]))
+    assert cfg.raw == load_config(short_config).raw
+    assert cfg.satellite.n_modes == 1 and cfg.orbits == 0.05
+
+    # a few facts about the contents
+    period = float(cfg.orbit.period)
+    np.testing.assert_allclose(ds["time"][-1], 0.05 * period, rtol=1e-14)
+    # the saved initial attitude is the configured one (tolerance: quaternion round trip)
+    np.testing.assert_allclose(
+        [ds[k].values[0] for k in ("pitch", "yaw", "roll")], [0.1, 0.02, 0.05], atol=1e-12
+    )
+    dcm = ds["dcm"].values
+    np.testing.assert_allclose(
+        dcm @ dcm.transpose(0, 2, 1), np.broadcast_to(np.eye(3), dcm.shape), atol=1e-12
+    )
+    np.testing.assert_allclose(np.linalg.norm(ds["quaternion"].values, axis=1), 1.0, atol=1e-8)
+    undeformed = ds["boom_root"] + float(cfg.satellite.booms.length) * ds["boom_axis"]
+    np.testing.assert_allclose(ds["tip_position"] - undeformed, ds["tip_deflection"], atol=1e-12)
+    np.testing.assert_array_equal(ds["tip_deflection"].values[0], 0.0)  # undeformed at t = 0
+    assert np.all(np.isfinite(ds["jacobi"].values))  # circular orbit: defined
+
+    # load_results gives the same dataset
+    xr.testing.assert_identical(load_results(nc), ds)
+
+
+def test_plot_in_process(short_run, tmp_path, capsys):
+    _, nc, _ = short_run
+    out = tmp_path / "again.png"
+    assert main(["plot", str(nc), "--out", str(out)]) == 0
+    assert out.read_bytes()[:4] == b"\x89PNG"
+    assert str(out) in capsys.readouterr().out
+
+
+def test_modes_json_in_process(short_config, tmp_path, capsys):
+    png = tmp_path / "modes.png"
+    assert main(["modes", str(short_config), "--json", "--plot", str(png)]) == 0
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)  # exactly one JSON object
+    for key in (
+        "frequencies_rad_s",
+        "damping_ratios",
+        "labels",
+        "stable",
+        "equilibrium_tip_deflection_m",
+    ):
+        assert key in result, key
+    freq = result["frequencies_rad_s"]
+    assert len(freq) == len(result["damping_ratios"]) == len(result["labels"]) == 3 + 4 * 1
+    assert freq == sorted(freq) and freq[0] > 0
+    assert result["stable"] is True
+    assert len(result["equilibrium_tip_deflection_m"]) == 3
+    assert "warning" not in captured.err
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+    # the table form lists the same modes
+    assert main(["modes", str(short_config)]) == 0
+    table = capsys.readouterr().out
+    assert "stable" in table and all(label in table for label in result["labels"])
+
+
+def test_modes_unstable_warns(tmp_path, capsys):
+    # Booms along the track (the radial nominal attitude of a vertical-boom design) are unstable.
+    path = tmp_path / "radial.toml"
+    path.write_text('[booms]\nmodes = 1\n\n[attitude]\norientation = "radial"\n')
+    assert main(["modes", str(path), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["stable"] is False
+    warning = captured.err.strip().splitlines()
+    assert len(warning) == 1 and warning[0].startswith("flexsat: warning: ")
+    assert "unstable" in warning[0]
+
+
+def test_modes_closes_the_control_loop(tmp_path, capsys):
+    # The [control] law enters the linear analysis: a collocated rate loop is stable, the same
+    # gain with the rate sensed at the boom tips destabilizes the antisymmetric bending modes
+    # (tests/physics/test_control.py checks the eigenvalues themselves).
+    stable = {}
+    for sensor in ("hub", "tip"):
+        path = tmp_path / f"{sensor}.toml"
+        path.write_text(
+            f'[booms]\nmodes = 1\n\n[control]\nrate_gain = 2.0\nrate_sensor = "{sensor}"\n'
+        )
+        assert main(["modes", str(path), "--json"]) == 0
+        captured = capsys.readouterr()
+        stable[sensor] = json.loads(captured.out)["stable"]
+        assert "closed loop" in captured.err
+    assert stable == {"hub": True, "tip": False}
+    path = tmp_path / "bdot.toml"
+    path.write_text("[control]\nbdot_gain = 1.0\n")
+    assert main(["modes", str(path)]) == 2
+    assert "control.bdot_gain" in capsys.readouterr().err
+
+
+def test_integration_failure_exit_1(tmp_path, capsys):
+    path = tmp_path / "budget.toml"
+    path.write_text(SHORT_TOML + "max_steps = 3\n")
+    out = tmp_path / "never.nc"
+    assert main(["simulate", str(path), "--out", str(out), "--no-plot", "--no-progress"]) == 1
+    line = _one_error_line(capsys.readouterr().err)
+    assert "simulation.max_steps" in line
+    assert not out.exists()
+
+
+def test_config_default_subprocess():
+    proc = _run("config", "--default")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == DEFAULT_TOML
+    assert parse_config(tomllib.loads(proc.stdout)).raw == load_config(None).raw
+
+
+def test_config_of_file_in_process(short_config, capsys):
+    assert main(["config", str(short_config)]) == 0
+    assert tomllib.loads(capsys.readouterr().out) == load_config(short_config).raw
+
+
+def test_bad_input_subprocess(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[booms]\nlength = -1.0\n")
+    proc = _run("simulate", path, "--out", tmp_path / "x.nc", cwd=tmp_path)
+    assert proc.returncode == 2
+    line = _one_error_line(proc.stderr)
+    assert "booms.length" in line and "> 0" in line
+    assert proc.stdout == ""
+    assert not (tmp_path / "x.nc").exists()
+
+
+def test_missing_config_script(tmp_path):
+    # The installed console script, where there is one (else python -m flexsat).
+    script = shutil.which("flexsat", path=str(Path(sys.executable).parent))
+    proc = _run("modes", tmp_path / "missing.toml", exe=script, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert "missing.toml" in _one_error_line(proc.stderr)
+
+
+BAD_CLI = {
+    "unknown key": ("[booms]\nlenght = 15.0\n", ["booms.lenght", "allowed keys"]),
+    "orbits and duration": (
+        "[simulation]\norbits = 1.0\nduration = 10.0\n",
+        ["simulation.orbits", "simulation.duration"],
+    ),
+    "perigee": ("[orbit]\neccentricity = 0.5\n", ["orbit.semi_major_axis"]),
+    "modes": ("[booms]\nmodes = 0\n", ["booms.modes", ">= 1"]),
+    "invalid toml": ("[booms\n", ["invalid TOML"]),
+}
+
+
+@pytest.mark.parametrize("command", ["simulate", "modes", "config"])
+@pytest.mark.parametrize("text, expected", BAD_CLI.values(), ids=BAD_CLI.keys())
+def test_bad_input_in_process(tmp_path, capsys, command, text, expected):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main([command, str(path)]) == 2
+    captured = capsys.readouterr()
+    line = _one_error_line(captured.err)
+    for t in expected:
+        assert t in line, (t, line)
+    assert captured.out == ""
+
+
+def test_missing_files_in_process(tmp_path, capsys):
+    assert main(["simulate", str(tmp_path / "none.toml")]) == 2
+    assert "none.toml" in _one_error_line(capsys.readouterr().err)
+    assert main(["plot", str(tmp_path / "none.nc")]) == 2
+    assert "none.nc" in _one_error_line(capsys.readouterr().err)
+    # an output folder that does not exist is reported before the run
+    assert main(["simulate", "--out", str(tmp_path / "no" / "r.nc")]) == 2
+    assert "output folder not found" in _one_error_line(capsys.readouterr().err)
+    garbage = tmp_path / "garbage.nc"
+    garbage.write_text("not netCDF")
+    assert main(["plot", str(garbage)]) == 2
+    assert "garbage.nc" in _one_error_line(capsys.readouterr().err)
+
+
+def test_no_command(capsys):
+    assert main([]) == 2
+    assert "usage" in capsys.readouterr().err
+    assert main(["--version"]) == 0
+    assert fs.__version__ in capsys.readouterr().out
+
+
+def test_dataset_without_config_text(tmp_path):
+    """A Trajectory from the library API (no config text): the dataset rebuilds one; an
+    elliptic orbit's NaN Jacobi integral survives the file and the plot."""
+    from helpers import default_like
+
+    from flexsat.io import save_results, trajectory_to_dataset
+    from flexsat.plots import plot_trajectory
+
+    sat = default_like(n_modes=1)
+    orbit = fs.Orbit(eccentricity=0.1)
+    ic = fs.InitialConditions(angles=[0.1, 0.0, 0.0], q=np.full(4, 1e-3), orientation="radial")
+    n_t = 5
+    time = np.linspace(0.0, 40.0, n_t)
+    tips = np.zeros((n_t, 2, 3))
+    traj = fs.Trajectory(
+        time=time,
+        quaternion=np.tile([1.0, 0, 0, 0], (n_t, 1)),
+        dcm=np.tile(np.eye(3), (n_t, 1, 1)),
+        pitch=np.zeros(n_t),
+        yaw=np.zeros(n_t),
+        roll=np.zeros(n_t),
+        omega=np.zeros((n_t, 3)),
+        modal_q=np.zeros((n_t, 4)),
+        modal_qdot=np.zeros((n_t, 4)),
+        tip_position=tips,
+        tip_deflection=tips,
+        jacobi=np.full(n_t, np.nan),
+        true_anomaly=np.zeros(n_t),
+        aux=np.zeros((n_t, 0)),
+        num_steps=7,
+        rtol=1e-7,
+        atol=1e-9,
+        solver="tsit5",
+        max_steps=1234,
+        satellite=sat,
+        orbit=orbit,
+        initial=ic,
+    )
+    ds = trajectory_to_dataset(traj)
+    cfg = parse_config(tomllib.loads(ds.attrs["config_toml"]))
+    assert cfg.duration_s == 40.0 and cfg.saves == n_t and cfg.orbits is None
+    assert (cfg.rtol, cfg.atol, cfg.solver, cfg.max_steps) == (1e-7, 1e-9, "tsit5", 1234)
+    assert cfg.orientation == "radial" and float(cfg.orbit.eccentricity) == 0.1
+    np.testing.assert_array_equal(cfg.initial.q, 1e-3)
+    assert ds.attrs["orientation"] == "radial" and ds.attrs["num_steps"] == 7
+    assert list(ds["modal_plane"].values) == ["in-plane", "out-of-plane"] * 2
+    path = tmp_path / "api.nc"
+    save_results(ds, path)
+    back = load_results(path)
+    xr.testing.assert_identical(back, ds)
+    assert np.all(np.isnan(back["jacobi"].values))
+    assert plot_trajectory(back, tmp_path / "api.png").read_bytes()[:4] == b"\x89PNG"

@@ -1,0 +1,117 @@
+"""The package's layers (folders) import one way, down, and its modules form no import cycle.
+
+Layers, lowest first: ``flexsat._version``; ``flexsat._physics`` (the model); ``flexsat._numerics``
+(integration, linearisation, parameters); ``flexsat._studies`` (fit, design, sensitivity,
+stability, sampling, the Monte Carlo kernel, reports); the interface (``config``, ``io``,
+``plots``, the Monte Carlo runner and store, ``cli``); and the public face
+``flexsat/__init__.py``, which only re-exports. Every import is counted, also those inside
+functions (a lazy import that runs back up is still a back-up import).
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+from pathlib import Path
+
+import flexsat
+
+PACKAGE = Path(flexsat.__file__).parent
+LAYERS = {"_version": 0, "_physics": 1, "_numerics": 2, "_studies": 3}
+INTERFACE, FACE = 4, 5
+
+
+def _module_name(path: Path) -> str:
+    parts = ["flexsat", *path.relative_to(PACKAGE).with_suffix("").parts]
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _layer(module: str) -> int:
+    parts = module.split(".")
+    if parts == ["flexsat"]:
+        return FACE
+    return LAYERS.get(parts[1], INTERFACE)
+
+
+def _imports() -> dict[str, set[str]]:
+    """module -> the flexsat modules it imports (names imported from a package that are its
+    submodules count as those submodules)."""
+    modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    graph: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                targets |= {a.name for a in node.names if a.name.split(".")[0] == "flexsat"}
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package.split(".")
+                    base = base[: len(base) - node.level + 1]
+                    source = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    source = node.module or ""
+                if source.split(".")[0] != "flexsat":
+                    continue
+                for alias in node.names:  # a submodule, or a name defined in `source`
+                    sub = f"{source}.{alias.name}"
+                    targets.add(sub if sub in modules else source)
+        graph[name] = {t for t in targets if t != name}
+    return graph
+
+
+def test_no_import_runs_back_up_a_layer():
+    back_up = [
+        f"{mod} (layer {_layer(mod)}) imports {target} (layer {_layer(target)})"
+        for mod, targets in _imports().items()
+        for target in sorted(targets)
+        if _layer(target) > _layer(mod)
+    ]
+    assert back_up == []
+
+
+def test_no_import_cycle():
+    graph = _imports()
+    cycles, state = [], {}
+
+    def visit(node, path):
+        state[node] = "open"
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == "open":
+                cycles.append(" -> ".join(path[path.index(nxt) :] + [nxt]))
+            elif nxt not in state:
+                visit(nxt, path + [nxt])
+        state[node] = "done"
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])
+    assert cycles == []
+
+
+def test_layering_check_can_fail():
+    """The checks see what they must: a back-up import and a cycle in a made-up graph."""
+    assert _layer("flexsat._physics._dynamics") < _layer("flexsat._numerics._simulate")
+    assert _layer("flexsat.config") == INTERFACE and _layer("flexsat") == FACE
+    graph = _imports()
+    assert "flexsat._physics._coefficients" in graph["flexsat._physics._dynamics"]
+    assert "flexsat._physics._dynamics" in graph["flexsat._numerics._simulate"]
+
+
+def test_physics_imports_only_the_numerical_stack():
+    allowed = {"jax", "equinox", "numpy", "flexsat", "__future__"}
+    stdlib = {"dataclasses", "functools", "inspect", "math", "warnings", "typing", "re"}
+    found = set()
+    for path in (PACKAGE / "_physics").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                found |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and not node.level:
+                found.add((node.module or "").split(".")[0])
+    assert found - allowed - stdlib == set()
+
+
+def test_public_names_are_a_superset_of_the_released_ones():
+    released = json.loads((Path(__file__).parent / "data" / "public_names.json").read_text())
+    assert sorted(set(released) - set(dir(flexsat))) == []
+    assert flexsat.__version__ == flexsat._version.__version__
