@@ -325,7 +325,7 @@ def _fit_cmd(args) -> int:
 
     from . import config as _config
     from ._studies._fit import fit, observations_from_dataset, predicted_observables
-    from .io import ENGINE
+    from .io import ENGINE, write_json
     from .plots import plot_fit
 
     cfg = _config.load_config(args.config)
@@ -364,7 +364,7 @@ def _fit_cmd(args) -> int:
         f"{res.iterations} iterations, misfit {res.initial_loss:.4g} -> {res.final_loss:.4g}, "
         f"{res.n_data} data"
     )
-    Path(args.out).write_text(json.dumps(res.as_dict(), indent=2) + "\n")
+    write_json(res.as_dict(), args.out)
     print(f"results      {args.out}")
     if not args.no_plot:
         times = np.linspace(0.0, float(obs.times[-1]), 600)
@@ -383,6 +383,7 @@ def _design_cmd(args) -> int:
     from . import config as _config
     from ._numerics._simulate import simulate
     from ._studies._design import design, design_problem
+    from .io import write_json
     from .plots import plot_design_convergence, plot_librations
 
     cfg = _config.load_config(args.config)
@@ -421,7 +422,7 @@ def _design_cmd(args) -> int:
         print(f"constraint {n:<16} g = {g:+.3e}  multiplier {m:.3g}")
     print("active: " + (", ".join(res.active) if res.active else "none"))
     print(("converged" if res.converged else "NOT converged") + f": {res.message}")
-    Path(args.out).write_text(json.dumps(res.as_dict(), indent=2) + "\n")
+    write_json(res.as_dict(), args.out)
     print(f"results      {args.out}")
     if not args.no_plot:
         plot_design_convergence(res, args.plot)

@@ -202,14 +202,27 @@ def load_results(path: str | Path) -> xr.Dataset:
 register_dataset_converter(trajectory_to_dataset)
 
 
+def write_json(data: dict, path: str | Path, indent: int | None = 2) -> Path:
+    """Write a JSON document (a result's ``as_dict()``) with a final newline."""
+    path = Path(path)
+    path.write_text(json.dumps(data, indent=indent) + "\n")
+    return path
+
+
 def save_stability_map(result, path: str | Path) -> Path:
     """Write a ``StabilityMap``: JSON for ``.json``, else NetCDF-4."""
     path = Path(path)
     if path.suffix == ".json":
-        path.write_text(json.dumps(result.as_dict()) + "\n")
+        write_json(result.as_dict(), path, indent=None)
     else:
         result.to_xarray().to_netcdf(path, engine=ENGINE)
     return path
 
 
-__all__ = ["load_results", "save_results", "save_stability_map", "trajectory_to_dataset"]
+__all__ = [
+    "load_results",
+    "save_results",
+    "save_stability_map",
+    "trajectory_to_dataset",
+    "write_json",
+]

@@ -71,8 +71,17 @@ series_saves = 6
 "attitude.modal_q" = {{ distribution = "uniform", low = 0.0, high = [6.0, 0.0, 0.0, 0.0] }}
 """
 
+MONTE_CARLO_PARAMS = (  # the parameters MONTE_CARLO_TOML disperses
+    "booms.tip_mass",
+    "attitude.rates",
+    "booms.log_decrement",
+    "booms.bending_stiffness",
+    "attitude.modal_q",
+)
+
 
 __all__ = [
+    "MONTE_CARLO_PARAMS",
     "MONTE_CARLO_TOML",
     "central_difference",
     "default_like",

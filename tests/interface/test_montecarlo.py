@@ -17,7 +17,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import MONTE_CARLO_TOML
+from helpers import MONTE_CARLO_PARAMS, MONTE_CARLO_TOML
 
 import flexsat as fs
 from flexsat.cli import main
@@ -34,13 +34,7 @@ SUMMARY_FLOATS = (
     "t_reached",
 )
 EXACT = ("result", "captured", "failure", "num_steps", "sample")
-PARAMS = (
-    "booms.tip_mass",
-    "attitude.rates",
-    "booms.log_decrement",
-    "booms.bending_stiffness",
-    "attitude.modal_q",
-)
+PARAMS = MONTE_CARLO_PARAMS
 SERIES = ("pointing_error", "pitch", "yaw", "roll", "tip_deflection")
 
 

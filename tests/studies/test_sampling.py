@@ -5,19 +5,13 @@ import tomllib
 
 import numpy as np
 import pytest
-from helpers import MONTE_CARLO_TOML
+from helpers import MONTE_CARLO_PARAMS, MONTE_CARLO_TOML
 
 import flexsat as fs
 from flexsat.config import load_config, parse_config
 
 N = 12
-PARAMS = (
-    "booms.tip_mass",
-    "attitude.rates",
-    "booms.log_decrement",
-    "booms.bending_stiffness",
-    "attitude.modal_q",
-)
+PARAMS = MONTE_CARLO_PARAMS
 
 
 def _toml(samples=N, chunk=7):
