@@ -1,0 +1,59 @@
+"""The integrator's accuracy on the panel of ``tests/solver_panel.py``: at the default settings,
+one orbit of each case against its tight reference (Dopri8 at rtol 1e-11, cached in
+``tests/data/solver_panel.npz`` with its own error estimate).
+
+Bounds (what a user of the default settings may rely on): pitch, yaw and roll within 1e-6 rad at
+every save; the tip-deflection time series within 1% of its largest value; the run's maximum and
+RMS tip deflection within 1%.
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexsat as fs
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from solver_panel import CASES, case_config  # noqa: E402
+
+REFERENCE = Path(__file__).resolve().parents[1] / "data" / "solver_panel.npz"
+
+
+@pytest.fixture(scope="module")
+def reference():
+    with np.load(REFERENCE) as data:
+        return {k: data[k] for k in data.files}
+
+
+def _wrapped(a):
+    """Angle differences folded into (-pi, pi] (a tumbling run's pitch wraps at +-pi)."""
+    return np.arctan2(np.sin(a), np.cos(a))
+
+
+def test_reference_is_converged(reference):
+    """The cached references agree with a tenfold tighter run far below the bounds tested."""
+    for name in CASES:
+        assert reference[f"{name}/angle_error"] < 1e-10, name
+        tips = np.abs(reference[f"{name}/tip_deflection"]).max()
+        assert reference[f"{name}/tip_error"] < 1e-6 * tips, name
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_default_settings_meet_the_accuracy_bounds(reference, name):
+    cfg = case_config(name)
+    kw = cfg.simulate_kwargs()
+    kw.update(config_toml="")
+    run = fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, **kw)
+    np.testing.assert_allclose(run.time, reference[f"{name}/time"], rtol=1e-14)
+    angles = np.stack([run.pitch, run.yaw, run.roll], axis=1)
+    err = np.abs(_wrapped(angles - reference[f"{name}/angles"]))
+    assert err.max() < 1e-6, f"{name}: angle error {err.max():.2e} rad"
+    ref_tip = np.linalg.norm(reference[f"{name}/tip_deflection"], axis=-1)  # (T, 2)
+    tip = np.linalg.norm(run.tip_deflection, axis=-1)
+    scale = ref_tip.max()
+    assert np.abs(run.tip_deflection - reference[f"{name}/tip_deflection"]).max() < 0.01 * scale
+    assert abs(tip.max() - scale) < 0.01 * scale
+    rms, ref_rms = np.sqrt(np.mean(tip**2)), np.sqrt(np.mean(ref_tip**2))
+    assert abs(rms - ref_rms) < 0.01 * ref_rms
