@@ -154,7 +154,9 @@ def _models(samples: int, n_modes: int = 2, study: str = "parameters"):
 
     run = prepare(study_toml(samples, CHUNK, n_modes, study=study))
     values = run.settings.draw(run.nominal, np.arange(samples))
-    return run, [dispersed_models(run, {p: v[k] for p, v in values.items()}) for k in range(samples)]
+    return run, [
+        dispersed_models(run, {p: v[k] for p, v in values.items()}) for k in range(samples)
+    ]
 
 
 def _loop_of_calls(samples: int, repeats: int, call, study: str = "parameters") -> dict:
