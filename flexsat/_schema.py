@@ -66,7 +66,7 @@ orbits = 2.0                    # run length in orbital periods, > 0 ...
 saves = 1001                    # number of equally spaced output times (integer >= 2), 0 and the end included
 rtol = 1e-8                     # relative tolerance of the step-size controller, in (0, 1)
 atol = 1e-10                    # absolute tolerance, > 0
-solver = "dopri8"               # "dopri8", "dopri5", "tsit5" or "kvaerno5" (implicit, for stiff booms)
+solver = "dopri8"               # "dopri8", "dopri5", "tsit5", "kvaerno5" (implicit) or "exprk4" (exponential, for stiff booms)
 max_steps = 500000              # step budget (integer >= 1)
 """
 

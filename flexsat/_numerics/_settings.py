@@ -14,14 +14,19 @@ import diffrax
 import numpy as np
 
 from .._physics._checks import check_range
+from ._exponential import ExpRK4
 
 SOLVERS = {
     "dopri8": diffrax.Dopri8,
     "dopri5": diffrax.Dopri5,
     "tsit5": diffrax.Tsit5,
     "kvaerno5": diffrax.Kvaerno5,
+    "exprk4": ExpRK4,
 }
 IMPLICIT_SOLVERS = ("kvaerno5",)
+# Solvers built from the model: the exponential integrator needs the linear part of the
+# vector field (``_exponential``), computed per solve.
+EXPONENTIAL_SOLVERS = ("exprk4",)
 
 
 def _check_int(name: str, value, minimum: int) -> None:
@@ -37,7 +42,9 @@ class SolverSettings:
 
     - `rtol`, `atol`: tolerances of the PID step-size controller; `rtol` in (0, 1), `atol` > 0.
     - `solver`: one of ``SOLVERS``. ``"kvaerno5"`` is implicit, for booms much faster than the
-      orbit.
+      orbit; ``"exprk4"`` is an exponential integrator that propagates the bending oscillators
+      of the linearisation exactly (``flexsat._numerics._exponential``), so that its step is
+      set by the accuracy of the motion rather than by the top bending frequency.
     - `max_steps`: the step budget (integer >= 1).
 
     **Raises:** ``ValueError`` naming the ``simulation.*`` field and its range.
@@ -66,8 +73,13 @@ class SolverSettings:
         changes = {k: v for k, v in changes.items() if v is not None}
         return dataclasses.replace(self, **changes) if changes else self
 
-    def diffrax_solver(self):
-        """The diffrax solver instance these settings name."""
+    def diffrax_solver(self, linear=None):
+        """The diffrax solver instance these settings name (`linear`: the ``LinearPart`` an
+        exponential solver propagates exactly)."""
+        if self.solver in EXPONENTIAL_SOLVERS:
+            if linear is None:
+                raise ValueError(f"solver {self.solver!r} needs the vector field's linear part")
+            return SOLVERS[self.solver](linear)
         if self.solver in IMPLICIT_SOLVERS:
             root = diffrax.VeryChord(rtol=self.rtol * 1e-2, atol=self.atol * 1e-2)
             return SOLVERS[self.solver](root_finder=root)

@@ -32,7 +32,8 @@ from .._physics._initial import InitialConditions, initial_state
 from .._physics._observables import state_observables
 from .._physics._orbit import Orbit
 from .._physics._satellite import Satellite
-from ._settings import SolverSettings, resolve_settings, run_length_s
+from ._exponential import linear_part
+from ._settings import EXPONENTIAL_SOLVERS, SolverSettings, resolve_settings, run_length_s
 
 
 class IntegrationError(RuntimeError):
@@ -88,6 +89,13 @@ def _solve(sat, orbit, ic, ts, settings: SolverSettings, torque_law, loads, adjo
     if loads:
         y0 = jnp.concatenate([y0, loads_initial_aux(loads, coeffs, orbit)])
     ts = jnp.asarray(ts, float)
+    linear = None
+    if settings.solver in EXPONENTIAL_SOLVERS:
+        # The linear part about the nominal attitude, undeformed booms at rest.
+        y_ref = initial_state(sat, orbit, InitialConditions(orientation=ic.orientation))
+        if loads:
+            y_ref = jnp.concatenate([y_ref, loads_initial_aux(loads, coeffs, orbit)])
+        linear = linear_part(vector_field, 0.0, y_ref, params)
     det0 = _schur_det(coeffs, jnp.zeros(coeffs.n_coordinates))
 
     def out_of_range(t, y, args, **kwargs):
@@ -98,7 +106,7 @@ def _solve(sat, orbit, ic, ts, settings: SolverSettings, torque_law, loads, adjo
 
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
-        settings.diffrax_solver(),
+        settings.diffrax_solver(linear),
         t0=0.0,
         t1=ts[-1],
         dt0=None,
@@ -196,7 +204,7 @@ def _failure_reason(result, coeffs, y_last, max_steps):
     if result == diffrax.RESULTS.max_steps_reached:
         reason = (
             f"max_steps = {max_steps} reached (raise simulation.max_steps, loosen rtol/atol, or "
-            f"use solver = 'kvaerno5' if the booms are stiff)"
+            f"use solver = 'exprk4' if the booms are stiff)"
         )
     else:
         reason = f"the solver stopped: {result}"

@@ -2,6 +2,7 @@
 for equal settings."""
 
 import diffrax
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -54,3 +55,50 @@ def test_settings_and_keywords_give_the_same_run():
     assert cfg.settings == fs.SolverSettings(1e-7, 1e-10, "tsit5", 1234)
     ys, result, _ = fs.solve(sat, orbit, ic, jnp.linspace(0.0, 60.0, 3), settings=cfg.settings)
     assert result == diffrax.RESULTS.successful and np.all(np.isfinite(np.asarray(ys)))
+
+
+def test_exponential_solver_gradient_matches_central_differences():
+    """d q1(600 s) / d EJ through ``solver = "exprk4"`` (its linear part held constant) against
+    central differences of tight Dopri8 runs; the adaptive solver at rtol 1e-9 is within 1e-5
+    of the derivative."""
+    import jax
+
+    sat = default_like(n_modes=2, log_decrement=0.03)
+    orbit = fs.Orbit()
+    ic = fs.InitialConditions(angles=[0.1, 0.02, 0.05], q=np.full(8, 1e-3))
+    ts = jnp.array([0.0, 600.0])
+    exp = fs.SolverSettings(rtol=1e-9, atol=1e-12, solver="exprk4")
+    tight = fs.SolverSettings(rtol=1e-12, atol=1e-15, max_steps=2_000_000)
+
+    def q1(ej, settings):
+        s = eqx.tree_at(lambda m: m.booms.bending_stiffness, sat, ej)
+        ys, _, _ = fs.solve(s, orbit, ic, ts, settings=settings)
+        return ys[-1, 7]
+
+    # q1(EJ) oscillates (the bending phase moves with EJ): a five-point stencil, truncation
+    # ~eps^4 q1^(5) ~ 1e-11 relative at eps = 5e-4 (the three-point one is off by 2e-4).
+    ej, eps = 5.0, 5e-4
+    f = [q1(ej + k * eps, tight) for k in (-2, -1, 1, 2)]
+    fd = (f[0] - 8 * f[1] + 8 * f[2] - f[3]) / (12 * eps)
+    grad = jax.grad(q1)(ej, exp)
+    assert abs(float(fd)) > 1e-5  # a derivative worth testing
+    np.testing.assert_allclose(float(grad), float(fd), rtol=1e-5)
+
+
+def test_exponential_solver_under_vmap_equals_the_single_solves():
+    """A Monte Carlo chunk with ``solver = "exprk4"`` (each sample's own linear part, computed
+    inside the vmapped program) gives each sample's single solve."""
+    from flexsat._studies._montecarlo import solve_batch, stack
+
+    orbit = fs.Orbit()
+    sats = [default_like(n_modes=1, EJ=ej) for ej in (3.0, 5.0, 9.0)]
+    ics = [fs.InitialConditions(angles=[a, 0.0, 0.02]) for a in (0.05, 0.1, 0.2)]
+    ts = jnp.linspace(0.0, 300.0, 7)
+    settings = fs.SolverSettings(rtol=1e-7, atol=1e-9, solver="exprk4")
+    ys, code, steps = solve_batch(stack(sats), orbit, stack(ics), ts, settings, (False, True))
+    assert (np.asarray(code) == 0).all()
+    for k in range(3):
+        one, _, n = fs.solve(sats[k], orbit, ics[k], ts, settings=settings)
+        # vmapped and single programs round differently; far inside the tolerance
+        np.testing.assert_allclose(np.asarray(ys[k]), np.asarray(one), rtol=1e-9, atol=1e-12)
+        assert int(steps[k]) == int(n)

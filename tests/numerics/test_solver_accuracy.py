@@ -1,6 +1,7 @@
-"""The integrator's accuracy on the panel of ``tests/solver_panel.py``: at the default settings,
-one orbit of each case against its tight reference (Dopri8 at rtol 1e-11, cached in
-``tests/data/solver_panel.npz`` with its own error estimate).
+"""The integrators' accuracy on the panel of ``tests/solver_panel.py``: one orbit of each case
+against its tight reference (Dopri8 at rtol 1e-11, cached in ``tests/data/solver_panel.npz`` with
+its own error estimate), at the default settings (Dopri8, rtol 1e-8) and with the exponential
+integrator at its recommended tolerance (``solver = "exprk4"``, rtol 1e-7, atol 1e-9).
 
 Bounds (what a user of the default settings may rely on): pitch, yaw and roll within 1e-6 rad at
 every save; the tip-deflection time series within 1% of its largest value; the run's maximum and
@@ -40,11 +41,20 @@ def test_reference_is_converged(reference):
         assert reference[f"{name}/tip_error"] < 1e-6 * tips, name
 
 
+SETTINGS = {
+    "default": None,
+    "exprk4": fs.SolverSettings(rtol=1e-7, atol=1e-9, solver="exprk4"),
+}
+
+
+@pytest.mark.parametrize("solver", list(SETTINGS))
 @pytest.mark.parametrize("name", list(CASES))
-def test_default_settings_meet_the_accuracy_bounds(reference, name):
+def test_settings_meet_the_accuracy_bounds(reference, name, solver):
     cfg = case_config(name)
     kw = cfg.simulate_kwargs()
     kw.update(config_toml="")
+    if SETTINGS[solver] is not None:
+        kw.update(settings=SETTINGS[solver])
     run = fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, **kw)
     np.testing.assert_allclose(run.time, reference[f"{name}/time"], rtol=1e-14)
     angles = np.stack([run.pitch, run.yaw, run.roll], axis=1)
