@@ -3,8 +3,9 @@
 Run from the repository root: ``python -m benchmarks solvers [--quick]``. Writes
 ``benchmarks/results/solvers.json``. For the built-in default satellite and a stiff dumbbell
 (EJ = 60 N m^2 booms on a 100 kg hub, J = [20, 25, 15] kg m^2, L = 15 m, 1.5 kg booms, 4 kg
-tips), n = 1..4 modes per plane, one orbit from the default initial attitude, and each
-selectable solver at rtol 1e-6 / atol 1e-9 (the Monte Carlo benchmark's tolerance):
+tips), n = 1..4 modes per plane, one orbit from the default initial attitude, and Dopri8,
+Kvaerno5 and the exponential integrator at rtol 1e-6 / atol 1e-9 (the Monte Carlo benchmark's
+tolerance), the exponential integrator also at rtol 1e-7 (its recommended tolerance):
 
 - ``steps``: accepted plus rejected steps of one orbit;
 - ``orbit_wall_ms``: warm wall time of one orbit (median), compilation apart (``compile_s``);
@@ -39,8 +40,14 @@ SATELLITES = {
         "booms": dict(length=15.0, mass=1.5, tip_mass=4.0, bending_stiffness=60.0),
     },
 }
-SOLVERS = ("dopri8", "kvaerno5")
-RTOL, ATOL = 1e-6, 1e-9
+# (solver, rtol, atol): each at the Monte Carlo benchmark's tolerance; the exponential
+# integrator also at its recommended one.
+SOLVERS = (
+    ("dopri8", 1e-6, 1e-9),
+    ("kvaerno5", 1e-6, 1e-9),
+    ("exprk4", 1e-6, 1e-9),
+    ("exprk4", 1e-7, 1e-9),
+)
 REFERENCE = fs.SolverSettings(rtol=1e-11, atol=1e-14, max_steps=5_000_000)
 BATCH = 32
 
@@ -70,13 +77,13 @@ def _observables(sat, ys, orientation="along_track"):
     return angles, np.asarray(obs["tip_deflection"])
 
 
-def measure(name: str, n: int, solver: str, repeats: int) -> dict:
+def measure(name: str, n: int, solver: str, rtol: float, atol: float, repeats: int) -> dict:
     from flexsat.config import load_config
 
     cfg = load_config(None)
     sat, orbit, ic = _satellite(name, n), cfg.orbit, cfg.initial
     ts = jnp.linspace(0.0, float(orbit.period), 201)
-    settings = fs.SolverSettings(rtol=RTOL, atol=ATOL, solver=solver, max_steps=2_000_000)
+    settings = fs.SolverSettings(rtol=rtol, atol=atol, solver=solver, max_steps=2_000_000)
     ref_ys, _, _ = fs.solve(sat, orbit, ic, ts, settings=REFERENCE)
     ref_angles, ref_tips = _observables(sat, ref_ys)
 
@@ -110,8 +117,8 @@ def measure(name: str, n: int, solver: str, repeats: int) -> dict:
         "satellite": name,
         "n_modes": n,
         "solver": solver,
-        "rtol": RTOL,
-        "atol": ATOL,
+        "rtol": rtol,
+        "atol": atol,
         "result": str(result),
         "steps": int(steps),
         "orbit_wall_ms": wall * 1e3,
@@ -122,7 +129,7 @@ def measure(name: str, n: int, solver: str, repeats: int) -> dict:
         "batch32_compile_s": batch_first - batch_wall,
     }
     print(
-        f"{name:<11} n={n} {solver:<9} {row['steps']:>7} steps {row['orbit_wall_ms']:8.1f} ms"
+        f"{name:<11} n={n} {solver:<9} {rtol:.0e} {row['steps']:>7} steps {row['orbit_wall_ms']:8.1f} ms"
         f"  angle err {angle_err:.1e} rad  tip err {tip_err:.1e}"
         f"  batch32 {row['batch32_samples_per_s']:7.1f} samples/s",
         flush=True,
@@ -137,10 +144,10 @@ def main(argv=None) -> int:
     repeats = 3 if args.quick else 5
     modes = (2, 4) if args.quick else (1, 2, 3, 4)
     rows = [
-        measure(name, n, solver, repeats)
+        measure(name, n, solver, rtol, atol, repeats)
         for name in SATELLITES
         for n in modes
-        for solver in SOLVERS
+        for solver, rtol, atol in SOLVERS
     ]
     path = write("solvers", {"machine": machine(), "quick": args.quick, "rows": rows})
     print(f"wrote {path}")

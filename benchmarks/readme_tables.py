@@ -1,0 +1,62 @@
+"""Regenerate the README's benchmark tables from ``benchmarks/results/*.json``.
+
+Run from the repository root: ``python -m benchmarks tables``. Each table sits in the README
+between ``<!-- table:NAME -->`` and ``<!-- /table:NAME -->``; only the tables whose JSON exists
+are rewritten (the file is replaced atomically).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from ._common import RESULTS
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def solvers_table(data: dict) -> str:
+    lines = [
+        "| satellite | n | solver | rtol | steps | ms / orbit | angle error (rad) "
+        "| tip error (of max) | batch of 32 (samples/s) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in data["rows"]:
+        lines.append(
+            f"| {r['satellite']} | {r['n_modes']} | {r['solver']} | {r['rtol']:.0e} "
+            f"| {r['steps']} | {r['orbit_wall_ms']:.1f} | {r['angle_error_rad']:.1e} "
+            f"| {100 * r['tip_error_rel']:.2f}% | {r['batch32_samples_per_s']:.1f} |"
+        )
+    m = data["machine"]
+    lines.append("")
+    lines.append(
+        f"Machine: {m['cpu']}, {m['cores']} cores, jax {m['jax']} ({m['backend']}, {m['dtype']})."
+    )
+    return "\n".join(lines)
+
+
+TABLES = {"solvers": solvers_table}
+
+
+def main(argv=None) -> int:
+    text = README.read_text(encoding="utf-8")
+    for name, render in TABLES.items():
+        source = RESULTS / f"{name}.json"
+        start, end = f"<!-- table:{name} -->", f"<!-- /table:{name} -->"
+        if not source.exists() or start not in text:
+            continue
+        head, rest = text.split(start, 1)
+        _, tail = rest.split(end, 1)
+        body = render(json.loads(source.read_text(encoding="utf-8")))
+        text = f"{head}{start}\n{body}\n{end}{tail}"
+        print(f"README: table {name} from {source}")
+    fd, tmp = tempfile.mkstemp(dir=README.parent, suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, README)
+    return 0
