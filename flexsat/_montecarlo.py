@@ -44,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _store
+from ._numerics._parameters import BY_TOML_KEY
 from ._studies._montecarlo import (
     CODE_INVALID,
     RESULT_CODES,
@@ -92,10 +93,8 @@ _NEEDS_ROOT_SPRINGS = ("booms.root_stiffness", "booms.root_damping")
 
 def _nominal_values(cfg) -> dict[str, np.ndarray]:
     out = {}
-    for path, (model, field) in DISPERSIBLE.items():
-        obj = {"satellite": cfg.satellite, "orbit": cfg.orbit, "initial": cfg.initial}[model]
-        for part in field.split("."):
-            obj = getattr(obj, part)
+    for path in DISPERSIBLE:
+        obj = BY_TOML_KEY[path].get((cfg.satellite, cfg.orbit, cfg.initial))
         if obj is None:  # modal_q / modal_qdot default: undeformed, at rest
             obj = np.zeros(cfg.satellite.n_coordinates)
         out[path] = np.asarray(obj, dtype=float)

@@ -60,18 +60,16 @@ def _imports() -> dict[str, set[str]]:
     return graph
 
 
-def test_no_import_runs_back_up_a_layer():
-    back_up = [
+def _back_up(graph: dict[str, set[str]]) -> list[str]:
+    return [
         f"{mod} (layer {_layer(mod)}) imports {target} (layer {_layer(target)})"
-        for mod, targets in _imports().items()
+        for mod, targets in graph.items()
         for target in sorted(targets)
         if _layer(target) > _layer(mod)
     ]
-    assert back_up == []
 
 
-def test_no_import_cycle():
-    graph = _imports()
+def _cycles(graph: dict[str, set[str]]) -> list[str]:
     cycles, state = [], {}
 
     def visit(node, path):
@@ -86,16 +84,35 @@ def test_no_import_cycle():
     for node in sorted(graph):
         if node not in state:
             visit(node, [node])
-    assert cycles == []
+    return cycles
+
+
+def test_no_import_runs_back_up_a_layer():
+    assert _back_up(_imports()) == []
+
+
+def test_no_import_cycle():
+    assert _cycles(_imports()) == []
 
 
 def test_layering_check_can_fail():
-    """The checks see what they must: a back-up import and a cycle in a made-up graph."""
-    assert _layer("flexsat._physics._dynamics") < _layer("flexsat._numerics._simulate")
+    """The checks see what they must: a back-up import and a cycle in a made-up graph, and the
+    real graph's known edges."""
+    made_up = {
+        "flexsat._physics._a": {"flexsat._numerics._b"},  # physics importing numerics
+        "flexsat._numerics._b": {"flexsat._numerics._c"},
+        "flexsat._numerics._c": {"flexsat._numerics._b"},  # a cycle b -> c -> b
+    }
+    assert _back_up(made_up) == [
+        "flexsat._physics._a (layer 1) imports flexsat._numerics._b (layer 2)"
+    ]
+    assert _cycles(made_up) == [
+        "flexsat._numerics._b -> flexsat._numerics._c -> flexsat._numerics._b"
+    ]
     assert _layer("flexsat.config") == INTERFACE and _layer("flexsat") == FACE
     graph = _imports()
     assert "flexsat._physics._coefficients" in graph["flexsat._physics._dynamics"]
-    assert "flexsat._physics._dynamics" in graph["flexsat._numerics._simulate"]
+    assert "flexsat._numerics._simulate" in graph["flexsat.cli"]  # a lazy import is seen
 
 
 def test_physics_imports_only_the_numerical_stack():

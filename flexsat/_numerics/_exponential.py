@@ -128,13 +128,16 @@ def linear_part(vector_field, t, y_ref, args) -> LinearPart:
     return LinearPart.from_matrix(mat, y_ref)
 
 
+def _output_weights(p1, p2, p3):
+    """The weights (b1, b4, b5) of the stages g1, g4, g5 in the solution:
+    b1 = P1 - 3 P2 + 4 P3, b4 = -P2 + 4 P3, b5 = 4 P2 - 8 P3."""
+    return p1 - 3 * p2 + 4 * p3, -p2 + 4 * p3, 4 * p2 - 8 * p3
+
+
 def _weights(z, theta=1.0):
-    """The weights (b1, b4, b5) of the stages g1, g4, g5 in the solution at t0 + theta h, and
-    exp(theta z): b1 = P1 - 3 P2 + 4 P3, b4 = -P2 + 4 P3, b5 = 4 P2 - 8 P3, Pk = theta^k
-    phi_k(theta z)."""
+    """exp(theta z) and the output weights at t0 + theta h, with Pk = theta^k phi_k(theta z)."""
     e, p1, p2, p3 = phis(theta * z)
-    p1, p2, p3 = theta * p1, theta**2 * p2, theta**3 * p3
-    return e, p1 - 3 * p2 + 4 * p3, -p2 + 4 * p3, 4 * p2 - 8 * p3
+    return e, *_output_weights(theta * p1, theta**2 * p2, theta**3 * p3)
 
 
 class ExpRK4Interpolation(AbstractLocalInterpolation):
@@ -203,7 +206,8 @@ class ExpRK4(diffrax.AbstractAdaptiveSolver):
         a51 = 0.5 * q1 - 2 * a52 - a54
         x5 = half + h * (a(a51, g1) + a(a52, g2 + g3) + a(a54, g4))
         g5 = g(terms, t0 + 0.5 * h, lin.from_modal(x5), args)
-        x1 = full + h * (a(p1 - 3 * p2 + 4 * p3, g1) + a(-p2 + 4 * p3, g4) + a(4 * p2 - 8 * p3, g5))
+        b1, b4, b5 = _output_weights(p1, p2, p3)
+        x1 = full + h * (a(b1, g1) + a(b4, g4) + a(b5, g5))
         err = lin.p @ (h * a(4 * p3 - 2 * p2, g1 + g4 - 2.0 * g5))
         dense_info = dict(x0=x0, g1=g1, g4=g4, g5=g5, lin=lin)
         return lin.from_modal(x1), err, dense_info, x1, diffrax.RESULTS.successful

@@ -83,19 +83,15 @@ def solve(
 @eqx.filter_jit
 def _solve(sat, orbit, ic, ts, settings: SolverSettings, torque_law, loads, adjoint, progress):
     coeffs = coefficients(sat)
-    loads = tuple(loads)
     params = Params(coeffs, orbit, torque_law_or_none(torque_law), loads)
-    y0 = initial_state(sat, orbit, ic)
-    if loads:
-        y0 = jnp.concatenate([y0, loads_initial_aux(loads, coeffs, orbit)])
+    aux0 = loads_initial_aux(loads, coeffs, orbit)
+    y0 = jnp.concatenate([initial_state(sat, orbit, ic), aux0])
     ts = jnp.asarray(ts, float)
     linear = None
     if settings.solver in EXPONENTIAL_SOLVERS:
         # The linear part about the nominal attitude, undeformed booms at rest.
-        y_ref = initial_state(sat, orbit, InitialConditions(orientation=ic.orientation))
-        if loads:
-            y_ref = jnp.concatenate([y_ref, loads_initial_aux(loads, coeffs, orbit)])
-        linear = linear_part(vector_field, 0.0, y_ref, params)
+        nominal = initial_state(sat, orbit, InitialConditions(orientation=ic.orientation))
+        linear = linear_part(vector_field, 0.0, jnp.concatenate([nominal, aux0]), params)
     det0 = _schur_det(coeffs, jnp.zeros(coeffs.n_coordinates))
 
     def out_of_range(t, y, args, **kwargs):
