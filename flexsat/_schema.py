@@ -65,8 +65,8 @@ orbits = 2.0                    # run length in orbital periods, > 0 ...
 # duration = 12000.0            # ... or in seconds, > 0 (give one of orbits and duration, not both)
 saves = 1001                    # number of equally spaced output times (integer >= 2), 0 and the end included
 rtol = 1e-8                     # relative tolerance of the step-size controller, in (0, 1)
-atol = 1e-10                    # absolute tolerance, > 0
-solver = "dopri8"               # "dopri8", "dopri5", "tsit5", "kvaerno5" (implicit) or "exprk4" (exponential, for stiff booms)
+atol = 1e-9                     # absolute tolerance, > 0
+solver = "exprk4"               # "exprk4" (exponential: exact boom oscillators), "dopri8", "dopri5", "tsit5" (explicit) or "kvaerno5" (implicit)
 max_steps = 500000              # step budget (integer >= 1)
 """
 

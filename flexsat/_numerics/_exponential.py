@@ -73,12 +73,21 @@ def phis(z, kmax: int = 3) -> list:
     return [jnp.where(small, a, b) for a, b in zip(series, large)]
 
 
+def _matvec(m, x, fused: bool):
+    """m @ x; `fused`: as a product and a sum, which XLA fuses into one loop. Under vmap with a
+    matrix per sample (a dispersed satellite) a batch of small dots costs microseconds per
+    sample each on a CPU, the fused form a fraction of that; with one matrix for the whole
+    batch the dot (then a matrix-matrix product) is faster."""
+    return jnp.sum(m * x[..., None, :], axis=-1) if fused else m @ x
+
+
 class LinearPart(eqx.Module):
     """L = P B P^-1 in real block form, about the reference state `y_ref`.
 
     `lam` (d,) the complex eigenvalues (pairs adjacent, positive imaginary part first), `up`,
     `down` (d,) 1.0 where an entry is the first or the second member of a pair, `p`, `p_inv`
-    (d, d) real, `mat` L itself.
+    (d, d) real, `mat` L itself; `fused` (static): products with `p`, `p_inv` as fused loops
+    (``_matvec``: for a linear part per sample under vmap).
     """
 
     lam: jax.Array
@@ -88,9 +97,10 @@ class LinearPart(eqx.Module):
     p_inv: jax.Array
     mat: jax.Array
     y_ref: jax.Array
+    fused: bool = eqx.field(static=True, default=False)
 
     @classmethod
-    def from_matrix(cls, mat, y_ref) -> LinearPart:
+    def from_matrix(cls, mat, y_ref, fused: bool = False) -> LinearPart:
         mat = jax.lax.stop_gradient(jnp.asarray(mat, float))
         y_ref = jax.lax.stop_gradient(jnp.asarray(y_ref, float))
         lam, v = jnp.linalg.eig(mat)
@@ -99,7 +109,7 @@ class LinearPart(eqx.Module):
         down = (im < 0).astype(mat.dtype)
         # Columns (Re v, Im v) of each pair's first eigenvector (one scale for both columns).
         p = jnp.where(im[None, :] < 0, -v.imag, v.real)
-        return cls(lam, up, down, p, jnp.linalg.inv(p), mat, y_ref)
+        return cls(lam, up, down, p, jnp.linalg.inv(p), mat, y_ref, fused)
 
     def partner(self, x):
         """x at each entry's pair partner (0 for real eigenvalues), by shifts, not gathers."""
@@ -112,20 +122,24 @@ class LinearPart(eqx.Module):
         return f.real * x + f.imag * self.partner(x)
 
     def to_modal(self, y):
-        return self.p_inv @ (y - self.y_ref)
+        return _matvec(self.p_inv, y - self.y_ref, self.fused)
 
     def from_modal(self, x):
-        return self.y_ref + self.p @ x
+        return self.y_ref + _matvec(self.p, x, self.fused)
 
     def remainder(self, terms, t, y, args):
         """g(t, y) = f(t, y) - L (y - y_ref) in modal coordinates."""
-        return self.p_inv @ (terms.vf(t, y, args) - self.mat @ (y - self.y_ref))
+        return _matvec(
+            self.p_inv,
+            terms.vf(t, y, args) - _matvec(self.mat, y - self.y_ref, self.fused),
+            self.fused,
+        )
 
 
-def linear_part(vector_field, t, y_ref, args) -> LinearPart:
+def linear_part(vector_field, t, y_ref, args, fused: bool = False) -> LinearPart:
     """The ``LinearPart`` of df/dy at (t, y_ref) (held constant: no derivatives through it)."""
     mat = jax.lax.stop_gradient(jax.jacfwd(lambda y: vector_field(t, y, args))(y_ref))
-    return LinearPart.from_matrix(mat, y_ref)
+    return LinearPart.from_matrix(mat, y_ref, fused)
 
 
 def _output_weights(p1, p2, p3):
@@ -145,6 +159,7 @@ class ExpRK4Interpolation(AbstractLocalInterpolation):
 
     t0: float
     t1: float
+    y0: jax.Array
     x0: jax.Array
     g1: jax.Array
     g4: jax.Array
@@ -160,15 +175,25 @@ class ExpRK4Interpolation(AbstractLocalInterpolation):
         e, b1, b4, b5 = _weights(h * self.lin.lam, theta)
         a = self.lin.apply
         x = a(e, self.x0) + h * (a(b1, self.g1) + a(b4, self.g4) + a(b5, self.g5))
-        return self.lin.from_modal(x)
+        # At the step's start, the state itself (not its round trip through the modal basis).
+        return jnp.where(theta == 0, self.y0, self.lin.from_modal(x))
 
 
 class ExpRK4(diffrax.AbstractAdaptiveSolver):
     """Exponential Runge-Kutta method of stiff order 4 with the constant linear part `lin`
-    (module docstring); adaptive (``diffrax.PIDController``) or fixed step. Its state is the
-    modal coordinates x = P^-1 (y - y_ref) at the start of the step."""
+    (module docstring); adaptive (``diffrax.PIDController``) or fixed step
+    (``diffrax.ConstantStepSize``).
+
+    Its state is (x, r): the modal coordinates x = P^-1 (y - y_ref) at the start of the step,
+    and r, the largest local error estimate of the steps taken so far as a ratio to the
+    tolerance `rtol`, `atol` (the RMS norm of err / (atol + rtol max(|y0|, |y1|)), the norm of
+    diffrax's PID controller: r <= 1 for every step the controller accepts). With fixed steps
+    r says how far the run was from the accuracy an adaptive run at the same tolerance keeps.
+    """
 
     lin: LinearPart
+    rtol: float = 1e-7
+    atol: float = 1e-9
     term_structure: ClassVar = diffrax.AbstractTerm
     interpolation_cls: ClassVar[Callable[..., ExpRK4Interpolation]] = ExpRK4Interpolation
 
@@ -179,7 +204,7 @@ class ExpRK4(diffrax.AbstractAdaptiveSolver):
         return 3  # the local error of the exponential trapezoid rule compared with
 
     def init(self, terms, t0, t1, y0, args):
-        return self.lin.to_modal(y0)
+        return self.lin.to_modal(y0), jnp.zeros((), y0.dtype)
 
     def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
         lin, a = self.lin, self.lin.apply
@@ -187,10 +212,9 @@ class ExpRK4(diffrax.AbstractAdaptiveSolver):
         z = h * lin.lam
         e1, p1, p2, p3 = phis(z)
         eh, q1, q2, q3 = phis(0.5 * z)
-        if isinstance(made_jump, bool) and not made_jump:
-            x0 = solver_state
-        else:
-            x0 = jnp.where(made_jump, lin.to_modal(y0), solver_state)
+        x0, ratio = solver_state
+        if not (isinstance(made_jump, bool) and not made_jump):
+            x0 = jnp.where(made_jump, lin.to_modal(y0), x0)
         g = lin.remainder
         g1 = g(terms, t0, y0, args)
         half = a(eh, x0)
@@ -208,9 +232,12 @@ class ExpRK4(diffrax.AbstractAdaptiveSolver):
         g5 = g(terms, t0 + 0.5 * h, lin.from_modal(x5), args)
         b1, b4, b5 = _output_weights(p1, p2, p3)
         x1 = full + h * (a(b1, g1) + a(b4, g4) + a(b5, g5))
-        err = lin.p @ (h * a(4 * p3 - 2 * p2, g1 + g4 - 2.0 * g5))
-        dense_info = dict(x0=x0, g1=g1, g4=g4, g5=g5, lin=lin)
-        return lin.from_modal(x1), err, dense_info, x1, diffrax.RESULTS.successful
+        y1 = lin.from_modal(x1)
+        err = _matvec(lin.p, h * a(4 * p3 - 2 * p2, g1 + g4 - 2.0 * g5), lin.fused)
+        scale = self.atol + self.rtol * jnp.maximum(jnp.abs(y0), jnp.abs(y1))
+        ratio = jnp.maximum(ratio, jnp.sqrt(jnp.mean((err / scale) ** 2)))
+        dense_info = dict(y0=y0, x0=x0, g1=g1, g4=g4, g5=g5, lin=lin)
+        return y1, err, dense_info, (x1, ratio), diffrax.RESULTS.successful
 
     def func(self, terms, t0, y0, args):
         return terms.vf(t0, y0, args)

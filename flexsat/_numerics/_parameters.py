@@ -235,7 +235,7 @@ def set_vector(model, params: list[Parameter], vector):
         if p.index is not None:
             if p.name == "log_decrement":
                 current = jnp.broadcast_to(current, (model[0].n_modes,))
-            new = current.at[p.index].set(chunk[0])
+            new = jnp.asarray(current).at[p.index].set(chunk[0])
         else:
             new = chunk.reshape(jnp.shape(current))
         where = REGISTRY[p.name].where

@@ -41,19 +41,25 @@ class SolverSettings:
     **Arguments:**
 
     - `rtol`, `atol`: tolerances of the PID step-size controller; `rtol` in (0, 1), `atol` > 0.
-    - `solver`: one of ``SOLVERS``. ``"kvaerno5"`` is implicit, for booms much faster than the
-      orbit; ``"exprk4"`` is an exponential integrator that propagates the bending oscillators
-      of the linearisation exactly (``flexsat._numerics._exponential``), so that its step is
-      set by the accuracy of the motion rather than by the top bending frequency.
+    - `solver`: one of ``SOLVERS``. The default ``"exprk4"`` is an exponential integrator that
+      propagates the bending oscillators of the linearisation exactly
+      (``flexsat._numerics._exponential``), so that its step is set by the accuracy of the
+      motion rather than by the top bending frequency; ``"dopri8"`` (explicit, the reference
+      of the accuracy tests) and ``"kvaerno5"`` (implicit) remain selectable.
     - `max_steps`: the step budget (integer >= 1).
+    - `fixed_steps`: 0 (default) for steps chosen by the PID controller; N >= 1 for N equal
+      steps over the run (``"exprk4"`` only: its error estimate is still measured against
+      `rtol`, `atol` and reported, see ``ExpRK4``). Monte Carlo studies choose N themselves
+      (``montecarlo.step``).
 
     **Raises:** ``ValueError`` naming the ``simulation.*`` field and its range.
     """
 
     rtol: float = 1e-8
-    atol: float = 1e-10
-    solver: str = "dopri8"
+    atol: float = 1e-9
+    solver: str = "exprk4"
     max_steps: int = 500_000
+    fixed_steps: int = 0
 
     def __post_init__(self):
         check_range("simulation.rtol", self.rtol, gt=0, lt=1)
@@ -63,10 +69,17 @@ class SolverSettings:
                 f"simulation.solver = {self.solver!r}: must be one of {', '.join(SOLVERS)}"
             )
         _check_int("simulation.max_steps", self.max_steps, 1)
+        _check_int("simulation.fixed_steps", self.fixed_steps, 0)
+        if self.fixed_steps and self.solver not in EXPONENTIAL_SOLVERS:
+            raise ValueError(
+                f"simulation.fixed_steps = {self.fixed_steps}: fixed steps need solver = "
+                f"'exprk4' (got {self.solver!r}); use 0 for adaptive steps"
+            )
         # Canonical Python scalars, so that equal settings hash equal (one compilation).
         object.__setattr__(self, "rtol", float(self.rtol))
         object.__setattr__(self, "atol", float(self.atol))
         object.__setattr__(self, "max_steps", int(self.max_steps))
+        object.__setattr__(self, "fixed_steps", int(self.fixed_steps))
 
     def replace(self, **changes) -> SolverSettings:
         """A copy with some settings changed (``None`` values are ignored)."""
@@ -79,11 +92,17 @@ class SolverSettings:
         if self.solver in EXPONENTIAL_SOLVERS:
             if linear is None:
                 raise ValueError(f"solver {self.solver!r} needs the vector field's linear part")
-            return SOLVERS[self.solver](linear)
+            return SOLVERS[self.solver](linear, rtol=self.rtol, atol=self.atol)
         if self.solver in IMPLICIT_SOLVERS:
             root = diffrax.VeryChord(rtol=self.rtol * 1e-2, atol=self.atol * 1e-2)
             return SOLVERS[self.solver](root_finder=root)
         return SOLVERS[self.solver]()
+
+    def stepsize_controller(self):
+        """diffrax's step-size controller: PID on `rtol`, `atol`, or constant steps."""
+        if self.fixed_steps:
+            return diffrax.ConstantStepSize()
+        return diffrax.PIDController(rtol=self.rtol, atol=self.atol)
 
     def as_dict(self) -> dict:
         """The settings as ``[simulation]`` keys."""

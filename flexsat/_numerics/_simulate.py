@@ -77,11 +77,23 @@ def solve(
     and the number of steps taken. Unreached saves are ``inf``.
     """
     settings = resolve_settings(settings, rtol=rtol, atol=atol, solver=solver, max_steps=max_steps)
-    return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), adjoint, progress)
+    return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), adjoint, progress)[:3]
+
+
+def solve_with_error_ratio(
+    sat, orbit, ic, ts, settings: SolverSettings, torque_law=None, loads=(), per_sample=False
+):
+    """``solve``'s `(ys, result, num_steps)` and the largest local error estimate of its steps
+    relative to the tolerance (``ExpRK4``; NaN for the other solvers). `per_sample` (static):
+    the call is vmapped with a model per sample (then the exponential solver's linear part is
+    one per sample too, and its products are fused loops: ``_exponential._matvec``)."""
+    return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), None, False, per_sample)
 
 
 @eqx.filter_jit
-def _solve(sat, orbit, ic, ts, settings: SolverSettings, torque_law, loads, adjoint, progress):
+def _solve(
+    sat, orbit, ic, ts, settings: SolverSettings, torque_law, loads, adjoint, progress, fused=False
+):
     coeffs = coefficients(sat)
     params = Params(coeffs, orbit, torque_law_or_none(torque_law), loads)
     aux0 = loads_initial_aux(loads, coeffs, orbit)
@@ -91,7 +103,7 @@ def _solve(sat, orbit, ic, ts, settings: SolverSettings, torque_law, loads, adjo
     if settings.solver in EXPONENTIAL_SOLVERS:
         # The linear part about the nominal attitude, undeformed booms at rest.
         nominal = initial_state(sat, orbit, InitialConditions(orientation=ic.orientation))
-        linear = linear_part(vector_field, 0.0, jnp.concatenate([nominal, aux0]), params)
+        linear = linear_part(vector_field, 0.0, jnp.concatenate([nominal, aux0]), params, fused)
     det0 = _schur_det(coeffs, jnp.zeros(coeffs.n_coordinates))
 
     def out_of_range(t, y, args, **kwargs):
@@ -100,23 +112,27 @@ def _solve(sat, orbit, ic, ts, settings: SolverSettings, torque_law, loads, adjo
         q = y[7 : 7 + coeffs.n_coordinates]
         return (_schur_det(coeffs, q) < 1e-6 * det0) | ~jnp.all(jnp.isfinite(y))
 
+    fixed = settings.fixed_steps
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
         settings.diffrax_solver(linear),
         t0=0.0,
         t1=ts[-1],
-        dt0=None,
+        dt0=ts[-1] / fixed if fixed else None,
         y0=y0,
         args=params,
-        saveat=diffrax.SaveAt(ts=ts),
-        stepsize_controller=diffrax.PIDController(rtol=settings.rtol, atol=settings.atol),
-        max_steps=settings.max_steps,
+        # The exponential solver's state holds its largest local error ratio (``ExpRK4``).
+        saveat=diffrax.SaveAt(ts=ts, solver_state=linear is not None),
+        stepsize_controller=settings.stepsize_controller(),
+        # Fixed steps: N steps, and one more for the rounding of t0 + k h at the end.
+        max_steps=fixed + 1 if fixed else settings.max_steps,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
         throw=False,
         progress_meter=diffrax.TqdmProgressMeter() if progress else diffrax.NoProgressMeter(),
         event=diffrax.Event(out_of_range),
     )
-    return sol.ys, sol.result, sol.stats["num_steps"]
+    ratio = sol.solver_state[1] if linear is not None else jnp.nan
+    return sol.ys, sol.result, sol.stats["num_steps"], ratio
 
 
 def _schur_det(coeffs: Coefficients, q):
@@ -169,11 +185,14 @@ class Trajectory(eqx.Module):
     orbit: Orbit
     initial: InitialConditions
     config_toml: str = ""
+    fixed_steps: int = 0
 
     @property
     def settings(self) -> SolverSettings:
         """The run's ``SolverSettings`` (its fields are recorded one by one above)."""
-        return SolverSettings(self.rtol, self.atol, self.solver, self.max_steps)
+        return SolverSettings(
+            self.rtol, self.atol, self.solver, self.max_steps, fixed_steps=self.fixed_steps
+        )
 
     def to_xarray(self):
         """An ``xarray.Dataset`` with dimension ``time`` (see ``flexsat.io``)."""
@@ -191,16 +210,21 @@ def register_dataset_converter(converter) -> None:
     _DATASET_CONVERTER[:] = [converter]
 
 
-def _failure_reason(result, coeffs, y_last, max_steps):
+def _failure_reason(result, coeffs, y_last, max_steps, solver="exprk4"):
     if result == diffrax.RESULTS.event_occurred:
         return (
             "the boom deformation left the range of the small-deformation (second-order) model: "
             "its mass matrix became (nearly) singular, or the state became non-finite"
         )
     if result == diffrax.RESULTS.max_steps_reached:
+        hint = (
+            "solver = 'dopri8' for rtol below 1e-10 or booms excited for the whole run"
+            if solver in EXPONENTIAL_SOLVERS
+            else "solver = 'exprk4' if the booms are stiff"
+        )
         reason = (
             f"max_steps = {max_steps} reached (raise simulation.max_steps, loosen rtol/atol, or "
-            f"use solver = 'exprk4' if the booms are stiff)"
+            f"use {hint})"
         )
     else:
         reason = f"the solver stopped: {result}"
@@ -274,7 +298,7 @@ def simulate(
         t_reached = ts[n_ok - 1] if n_ok > 0 else 0.0
         y_last = ys[n_ok - 1] if n_ok > 0 else None
         reason = (
-            _failure_reason(result, coeffs, y_last, settings.max_steps)
+            _failure_reason(result, coeffs, y_last, settings.max_steps, settings.solver)
             if result != diffrax.RESULTS.successful
             else "the state became non-finite"
         )

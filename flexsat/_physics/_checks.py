@@ -13,11 +13,15 @@ import numpy as np
 
 
 def as_float_array(x):
-    return jnp.asarray(x, dtype=float)
+    """A float array: numpy for concrete values (a model built on the host, e.g. one per Monte
+    Carlo sample, costs no device transfers), the traced array itself under a transformation."""
+    if isinstance(x, jax.core.Tracer):
+        return jnp.asarray(x, dtype=float)
+    return np.asarray(x, dtype=float)
 
 
 def as_optional_float_array(x):
-    return None if x is None else jnp.asarray(x, dtype=float)
+    return None if x is None else as_float_array(x)
 
 
 def concrete(x):

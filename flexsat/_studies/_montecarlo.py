@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._numerics._settings import SolverSettings
-from .._numerics._simulate import solve
+from .._numerics._simulate import solve_with_error_ratio
 from .._physics._coefficients import coefficients
 from .._physics._observables import state_observables
 
@@ -124,15 +124,19 @@ def solve_batch(sats, orbits, ics, ts, settings: SolverSettings, shared, torque_
     act on the whole chunk at once (matrix-matrix products) instead of one small product per
     sample. `torque_law` and `loads` are shared by every sample (they read each sample's own
     coefficients and orbit).
+
+    **Returns:** `(ys, code, num_steps, error_ratio)` per sample: saved states, result code
+    (``RESULT_CODES``), steps taken, and the largest local error estimate relative to the
+    tolerance (``ExpRK4``; NaN for the other solvers).
     """
 
     def one(sat, orbit, ic):
-        ys, result, steps = solve(
-            sat, orbit, ic, ts, settings=settings, torque_law=torque_law, loads=loads
+        ys, result, steps, ratio = solve_with_error_ratio(
+            sat, orbit, ic, ts, settings, torque_law, loads, per_sample=not all(shared)
         )
         codes = jnp.stack([result == getattr(diffrax.RESULTS, n) for n in _DIFFRAX_RESULTS])
         code = jnp.where(jnp.any(codes), jnp.argmax(codes), CODE_OTHER)
-        return ys, code, steps
+        return ys, code, steps, ratio
 
     return jax.vmap(one, in_axes=(*_model_axes(shared), 0))(sats, orbits, ics)
 

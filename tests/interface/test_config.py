@@ -115,7 +115,7 @@ def test_default_values():
     assert cfg.initial.q is None and cfg.initial.qdot is None
     assert cfg.orientation == "along_track"
     assert (cfg.orbits, cfg.duration_s, cfg.saves) == (2.0, None, 1001)
-    assert (cfg.rtol, cfg.atol, cfg.solver, cfg.max_steps) == (1e-8, 1e-10, "dopri8", 500_000)
+    assert (cfg.rtol, cfg.atol, cfg.solver, cfg.max_steps) == (1e-8, 1e-9, "exprk4", 500_000)
     assert cfg.total_duration_s == pytest.approx(2 * float(cfg.orbit.period), rel=1e-15)
 
 

@@ -195,7 +195,7 @@ def test_models_no_dispersion_touches_are_shared_and_give_the_stacked_results(or
     cfg = run.config
     kw = fs.SolverSettings(cfg.rtol, cfg.atol, cfg.solver, 3000)
     ts = jnp.asarray(run.ts)
-    ys, code, steps = kernel.solve_batch(sats, orbits, ics, ts, kw, (False, False))
+    ys, code, steps, _ = kernel.solve_batch(sats, orbits, ics, ts, kw, (False, False))
     assert (np.asarray(code) == 0).all()
     out = mc.run_chunk(text, 0)
     np.testing.assert_array_equal(out["num_steps"], np.asarray(steps))

@@ -20,6 +20,8 @@ import flexsat as fs
         ({"solver": "euler"}, ["simulation.solver", "dopri8"]),
         ({"max_steps": 0}, ["simulation.max_steps", ">= 1"]),
         ({"max_steps": 2.5}, ["simulation.max_steps", "integer"]),
+        ({"fixed_steps": -1}, ["simulation.fixed_steps", ">= 0"]),
+        ({"fixed_steps": 100, "solver": "dopri8"}, ["simulation.fixed_steps", "'exprk4'"]),
     ],
 )
 def test_bad_settings_name_the_field(kwargs, words):
@@ -31,7 +33,7 @@ def test_bad_settings_name_the_field(kwargs, words):
 def test_equal_settings_are_one_static_argument():
     a, b = (
         fs.SolverSettings(rtol=1e-6, max_steps=1000),
-        fs.SolverSettings(1e-6, 1e-10, "dopri8", 1000),
+        fs.SolverSettings(1e-6, 1e-9, "exprk4", 1000),
     )
     assert a == b and hash(a) == hash(b)
     assert a.replace(rtol=None) is a and a.replace(rtol=1e-7).rtol == 1e-7
@@ -52,7 +54,7 @@ def test_settings_and_keywords_give_the_same_run():
     from flexsat.config import parse_config
 
     cfg = parse_config({"simulation": {"rtol": 1e-7, "solver": "tsit5", "max_steps": 1234}})
-    assert cfg.settings == fs.SolverSettings(1e-7, 1e-10, "tsit5", 1234)
+    assert cfg.settings == fs.SolverSettings(1e-7, 1e-9, "tsit5", 1234)
     ys, result, _ = fs.solve(sat, orbit, ic, jnp.linspace(0.0, 60.0, 3), settings=cfg.settings)
     assert result == diffrax.RESULTS.successful and np.all(np.isfinite(np.asarray(ys)))
 
@@ -95,10 +97,43 @@ def test_exponential_solver_under_vmap_equals_the_single_solves():
     ics = [fs.InitialConditions(angles=[a, 0.0, 0.02]) for a in (0.05, 0.1, 0.2)]
     ts = jnp.linspace(0.0, 300.0, 7)
     settings = fs.SolverSettings(rtol=1e-7, atol=1e-9, solver="exprk4")
-    ys, code, steps = solve_batch(stack(sats), orbit, stack(ics), ts, settings, (False, True))
+    ys, code, steps, _ = solve_batch(stack(sats), orbit, stack(ics), ts, settings, (False, True))
     assert (np.asarray(code) == 0).all()
     for k in range(3):
         one, _, n = fs.solve(sats[k], orbit, ics[k], ts, settings=settings)
         # vmapped and single programs round differently; far inside the tolerance
         np.testing.assert_allclose(np.asarray(ys[k]), np.asarray(one), rtol=1e-9, atol=1e-12)
         assert int(steps[k]) == int(n)
+
+
+def test_exponential_solver_error_ratio_and_fixed_steps():
+    """The exponential solver's recorded local error ratio is the PID controller's own measure
+    (every accepted adaptive step has ratio <= 1, and the largest is near 1: the controller
+    steps as far as the tolerance allows), and with fixed steps the solution converges to the
+    adaptive one as the steps shrink, with the ratio falling at the estimator's order."""
+    from flexsat._numerics._simulate import solve_with_error_ratio
+
+    sat = default_like(n_modes=1, log_decrement=0.05)
+    orbit, ic = fs.Orbit(), fs.InitialConditions(angles=[0.1, 0.02, 0.05])
+    ts = jnp.linspace(0.0, 0.25 * float(orbit.period), 26)
+    tight = fs.SolverSettings(rtol=1e-12, atol=1e-15, solver="dopri8", max_steps=10**6)
+    ref, _, _ = fs.solve(sat, orbit, ic, ts, settings=tight)
+    adaptive = fs.SolverSettings()
+    ys, result, steps, ratio = solve_with_error_ratio(sat, orbit, ic, ts, adaptive)
+    assert result == diffrax.RESULTS.successful
+    assert 0.3 < float(ratio) <= 1.0
+    errors, ratios = [], []
+    for n in (256, 512, 1024):
+        ys_f, result_f, steps_f, ratio_f = solve_with_error_ratio(
+            sat, orbit, ic, ts, adaptive.replace(fixed_steps=n)
+        )
+        assert result_f == diffrax.RESULTS.successful and int(steps_f) == n
+        errors.append(float(np.max(np.abs(np.asarray(ys_f) - np.asarray(ref)))))
+        ratios.append(float(ratio_f))
+    # Halving the step (once the boom transient is resolved, from ~100 steps per quarter
+    # orbit): the error falls ~2^4 (the method's order), the error ratio ~2^3 (the
+    # estimator's).
+    for a, b in zip(errors, errors[1:]):
+        assert 10.0 < a / b < 30.0, errors
+    for a, b in zip(ratios, ratios[1:]):
+        assert 5.0 < a / b < 12.0, ratios

@@ -38,15 +38,45 @@ def _ic(n=1, pitch=0.1, orientation="along_track", q_amp=0.02):
 
 @pytest.mark.slow
 def test_jacobi_integral_conserved_five_orbits():
-    traj = fs.simulate(_sat(), fs.Orbit(), _ic(), orbits=5.0, saves=201, rtol=1e-12, atol=1e-14)
+    traj = fs.simulate(
+        _sat(), fs.Orbit(), _ic(), orbits=5.0, saves=201, rtol=1e-12, atol=1e-14, solver="dopri8"
+    )
     h = traj.jacobi
     # The model's equations are the exact Lagrange equations of its energies, so h is a first
-    # integral; what remains is the integrator's error at rtol 1e-12 over ~1e4 steps.
+    # integral; what remains is the integrator's error at rtol 1e-12 over ~1e4 steps (Dopri8:
+    # the explicit reference for tolerances this tight).
     assert np.all(np.isfinite(h))
     assert np.max(np.abs(h - h[0])) < 1e-9 * abs(h[0])
     # A unit quaternion stays unit: the kinematics preserve |q| and the error does not drift.
     assert np.max(np.abs(np.linalg.norm(traj.quaternion, axis=1) - 1)) < 1e-10
     assert np.max(np.abs(traj.pitch)) > 0.05  # the run did librate
+
+
+@pytest.mark.slow
+def test_jacobi_integral_at_the_default_settings():
+    """Undamped booms, the default satellite and attitude, default solver settings (the
+    exponential integrator at rtol 1e-8): the Jacobi integral drifts less than 1e-8 of itself
+    over five orbits."""
+    from flexsat.config import load_config
+
+    cfg = load_config(None)
+    b = cfg.satellite.booms
+    booms = fs.Booms(
+        length=b.length,
+        mass=b.mass,
+        tip_mass=b.tip_mass,
+        bending_stiffness=b.bending_stiffness,
+        root_offset=b.root_offset,
+        log_decrement=0.0,
+        n_modes=b.n_modes,
+    )
+    sat = fs.Satellite(cfg.satellite.hub, booms)
+    traj = fs.simulate(sat, cfg.orbit, cfg.initial, orbits=5.0, saves=501)
+    assert traj.solver == "exprk4" and traj.rtol == 1e-8
+    h = traj.jacobi
+    assert np.max(np.abs(h - h[0])) < 1e-8 * abs(h[0])
+    # Not trivially: the booms and the attitude moved.
+    assert np.max(np.abs(traj.modal_q)) > 1e-5 and np.max(np.abs(traj.pitch)) > 0.05
 
 
 def test_jacobi_integral_radial_orientation():

@@ -1,7 +1,7 @@
 """The integrators' accuracy on the panel of ``tests/solver_panel.py``: one orbit of each case
 against its tight reference (Dopri8 at rtol 1e-11, cached in ``tests/data/solver_panel.npz`` with
-its own error estimate), at the default settings (Dopri8, rtol 1e-8) and with the exponential
-integrator at its recommended tolerance (``solver = "exprk4"``, rtol 1e-7, atol 1e-9).
+its own error estimate), at the default settings (the exponential integrator ``"exprk4"`` at
+rtol 1e-8, atol 1e-9) and with Dopri8 at rtol 1e-8, atol 1e-10 (the explicit reference option).
 
 Bounds (what a user of the default settings may rely on): pitch, yaw and roll within 1e-6 rad at
 every save; the tip-deflection time series within 1% of its largest value; the run's maximum and
@@ -43,7 +43,7 @@ def test_reference_is_converged(reference):
 
 SETTINGS = {
     "default": None,
-    "exprk4": fs.SolverSettings(rtol=1e-7, atol=1e-9, solver="exprk4"),
+    "dopri8": fs.SolverSettings(rtol=1e-8, atol=1e-10, solver="dopri8"),
 }
 
 

@@ -61,7 +61,9 @@ def problem():
 )
 def test_objective_gradients_match_central_differences(objective, orbit):
     # Damping on, booms excited; tight tolerances so that the finite difference (step 1e-4
-    # relative) is good to ~1e-8 and the 1e-5 comparison tests the reverse-mode gradient.
+    # relative) is good to ~1e-8 and the 1e-5 comparison tests the reverse-mode gradient. The
+    # default (exponential) solver at rtol 1e-10: its gradient error is 8e-7 of the gradient
+    # here (1.6e-4 at its default rtol 1e-8; docs/integrators.md).
     sat = default_like(n_modes=1, log_decrement=0.03)
     ic = fs.InitialConditions(angles=[0.05, 0.02, 0.01], q=[0.05, 0.02, 0.03, 0.0])
     pb = fs.design_problem(
@@ -72,8 +74,8 @@ def test_objective_gradients_match_central_differences(objective, orbit):
         objective=objective,
         orbits=0.1,
         saves=11,
-        rtol=1e-12,
-        atol=1e-14,
+        rtol=1e-10,
+        atol=1e-12,
     )
     f = functools.partial(_objective, pb)
     x0 = np.array([15.0, 5.0])
