@@ -34,8 +34,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import math
 import time
 import tomllib
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -45,6 +47,9 @@ import numpy as np
 
 from . import _store
 from ._numerics._parameters import BY_TOML_KEY
+from ._numerics._settings import EXPONENTIAL_SOLVERS
+from ._physics._coefficients import coefficients
+from ._physics._observables import observables
 from ._studies._montecarlo import (
     CODE_INVALID,
     RESULT_CODES,
@@ -159,36 +164,279 @@ def draw_samples(config_toml: str, indices) -> dict[str, np.ndarray]:
     return run.settings.draw(run.nominal, indices)
 
 
-def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
-    """Compute one chunk (in any process): name -> array over its samples (rows start:stop).
-
-    Requires 64-bit JAX (``jax_enable_x64``); see ``monte_carlo``.
-    """
-    run = prepare(config_toml)
-    cfg, settings = run.config, run.settings
-    start, stop = run.chunk_range(chunk)
-    indices = np.arange(start, stop)
-    values = settings.draw(run.nominal, indices)
+def _chunk_models(run: MonteCarloRun, values: dict[str, np.ndarray], n: int):
+    """The stacked (or shared) models of `n` samples' dispersed `values`, padded to the chunk
+    size with copies of the last one (one compiled program per run), and {row: reason} of the
+    samples whose values are out of the model's range (integrated at the nominal values)."""
     models, invalid = [], {}
     fallback = dispersed_models(run, {p: run.nominal[p] for p in values})
-    for k in range(len(indices)):
+    for k in range(n):
         try:
             models.append(dispersed_models(run, {p: v[k] for p, v in values.items()}))
         except ValueError as err:
             invalid[k] = " ".join(str(err).split())
             models.append(fallback)
-    # Pad to the chunk shape with copies of the last sample: one compiled program per run.
-    models += [models[-1]] * (settings.chunk_size - len(models))
+    models += [models[-1]] * (run.settings.chunk_size - len(models))
     sats, orbits, ics = zip(*models)
     # Models no dispersion touches are passed once rather than stacked (see solve_batch).
     shared = run.shared_models
     sats = fallback[0] if shared[0] else stack(sats)
     orbits = fallback[1] if shared[1] else stack(orbits)
-    ics = stack(ics)
-    ts = jnp.asarray(run.ts)
-    ys, code, steps = solve_batch(
-        sats, orbits, ics, ts, cfg.settings, shared, cfg.torque_law, cfg.loads
+    return (sats, orbits, stack(ics)), invalid
+
+
+# The fixed-step plan's acceptance of its probe sample (the accuracy the solver tests hold the
+# default settings to: ``tests/numerics/test_solver_accuracy.py``; tighter for tighter
+# tolerances), the factor by which a sample's local errors may exceed the probe's before it is
+# integrated again adaptively, and how often the step count is doubled (from a quarter of the
+# probe's adaptive steps) before the plan falls back to adaptive steps.
+PROBE_ANGLE_TOLERANCE_RAD = 1e-6
+PROBE_TIP_TOLERANCE = 0.01
+ERROR_RATIO_MARGIN = 2.0
+PROBE_DOUBLINGS = 4
+REDO_BATCH = 4  # samples per batch of the adaptive re-integration
+
+
+def probe_tolerances(rtol: float) -> tuple[float, float]:
+    """(angle (rad), tip deflection relative to its largest value) within which the probe's
+    fixed-step run must reproduce its adaptive run: 1e-6 rad and 1% at the default rtol 1e-8,
+    proportionally tighter below it."""
+    return min(PROBE_ANGLE_TOLERANCE_RAD, 100 * rtol), min(PROBE_TIP_TOLERANCE, 1e6 * rtol)
+
+
+@dataclasses.dataclass(frozen=True)
+class StepPlan:
+    """How a study's samples are stepped (``montecarlo.step``).
+
+    `fixed_steps`: 0 for adaptive steps, else the equal steps of every sample's run;
+    `error_ratio_limit`: a sample whose largest local error estimate (relative to the
+    tolerance) exceeds this under fixed steps is integrated again with adaptive steps; the
+    `probe_*` fields record the probe (the study's first chunk, ``step_plan``) that chose them:
+    its median adaptive step count, and over its samples the largest fixed-step local error
+    ratio and the largest angle (rad) and relative tip deflection differences from their
+    adaptive runs.
+    """
+
+    fixed_steps: int = 0
+    error_ratio_limit: float = float("inf")
+    probe_adaptive_steps: int = 0
+    probe_error_ratio: float = float("nan")
+    probe_angle_difference_rad: float = float("nan")
+    probe_tip_difference: float = float("nan")
+    note: str = ""
+
+    def as_attrs(self) -> dict:
+        """As store attributes (JSON: non-finite numbers as None)."""
+        out = {}
+        for k, v in dataclasses.asdict(self).items():
+            finite = not isinstance(v, float) or math.isfinite(v)
+            out[f"step_plan_{k}"] = v if finite else None
+        return out
+
+    @classmethod
+    def from_attrs(cls, attrs: dict) -> StepPlan | None:
+        fields = {f.name for f in dataclasses.fields(cls)}
+        found = {k[len("step_plan_") :]: v for k, v in attrs.items() if k.startswith("step_plan_")}
+        if set(found) != fields:
+            return None
+        defaults = cls()
+        return cls(**{k: getattr(defaults, k) if v is None else v for k, v in found.items()})
+
+
+def _rung(steps: int) -> int:
+    """The smallest step count >= `steps` on a ladder of ratio 2^(1/4) (multiples of 8): the
+    step count is a static argument of the compiled chunk, so studies that differ only a
+    little (another seed) share one compilation."""
+    k = max(0, math.ceil(4 * math.log2(max(steps, 1) / 64)))
+    return int(8 * math.ceil(64 * 2 ** (k / 4) / 8))
+
+
+def _step_mode(run: MonteCarloRun) -> str:
+    mode, solver = run.settings.step, run.config.settings.solver
+    if mode == "auto":
+        return "fixed" if solver in EXPONENTIAL_SOLVERS else "adaptive"
+    if mode == "fixed" and solver not in EXPONENTIAL_SOLVERS:
+        raise ValueError(
+            f"montecarlo.step = 'fixed': fixed steps need simulation.solver = 'exprk4' (got "
+            f"{solver!r}); use step = 'adaptive' or 'auto'"
+        )
+    return mode
+
+
+def _angles_and_tips(run: MonteCarloRun, sat, ys):
+    obs = observables(coefficients(sat), jnp.asarray(ys), run.config.initial.orientation)
+    angles = np.stack([np.asarray(obs[k]) for k in ("pitch", "yaw", "roll")], axis=1)
+    return angles, np.asarray(obs["tip_deflection"])
+
+
+def _take(tree, rows, stacked: bool):
+    """Rows `rows` of a stacked model (a shared one as it is)."""
+    return jax.tree.map(lambda x: x[rows], tree) if stacked else tree
+
+
+def _adaptive_rows(run: MonteCarloRun, models, rows):
+    """`rows` of a chunk integrated with adaptive steps, in batches of ``REDO_BATCH`` (a second,
+    smaller compiled program: a batch costs as much as its slowest sample times its width)."""
+    cfg, shared = run.config, run.shared_models
+    sats, orbits, ics = models
+    adaptive = cfg.settings.replace(fixed_steps=0)
+    width = min(REDO_BATCH, run.settings.chunk_size)
+    out = []
+    for k in range(0, len(rows), width):
+        group = list(rows[k : k + width])
+        group += [group[-1]] * (width - len(group))
+        idx = np.asarray(group)
+        res = solve_batch(
+            _take(sats, idx, not shared[0]),
+            _take(orbits, idx, not shared[1]),
+            _take(ics, idx, True),
+            jnp.asarray(run.ts),
+            adaptive,
+            shared,
+            cfg.torque_law,
+            cfg.loads,
+        )
+        out.append([np.asarray(r)[: min(width, len(rows) - k)] for r in res])
+    return [np.concatenate(parts) for parts in zip(*out)]
+
+
+@functools.lru_cache(maxsize=8)
+def step_plan(config_toml: str) -> StepPlan:
+    """The study's ``StepPlan``: adaptive, or fixed steps chosen from a probe (cached per
+    process).
+
+    The probe is the study's first chunk (its samples whose draws are in range), integrated by
+    the study's own compiled program: first with adaptive steps at the ``[simulation]``
+    tolerance, a quarter of whose median step count (rounded up: ``_rung``) is the first guess
+    N; then with N equal steps. The plan takes N when every probe sample's fixed-step run
+    agrees with its adaptive run within ``probe_tolerances`` in pitch, yaw and roll and in the
+    tip deflections, and doubles N otherwise (``PROBE_DOUBLINGS`` times, and never beyond the
+    median adaptive step count; then it falls back to adaptive steps). Every sample's local error estimate is then compared with the largest of
+    the probe's (``ERROR_RATIO_MARGIN``): a sample that is harder to integrate than every
+    probe sample is integrated again adaptively, so no sample's accuracy rests on the probe
+    alone.
+    """
+    run = prepare(config_toml)
+    if _step_mode(run) == "adaptive":
+        return StepPlan()
+    cfg, ts, shared = run.config, jnp.asarray(run.ts), run.shared_models
+    n, _, models, invalid = _chunk_inputs(run, 0)
+    sats, orbits, ics = models
+    ys_a, code_a, steps_a, _ = (
+        np.asarray(r)
+        for r in solve_batch(
+            sats,
+            orbits,
+            ics,
+            ts,
+            cfg.settings.replace(fixed_steps=0),
+            shared,
+            cfg.torque_law,
+            cfg.loads,
+        )
     )
+    rows = [k for k in range(n) if k not in invalid and code_a[k] == 0]
+    if not rows:
+        return StepPlan(note="no sample of the first chunk ran adaptively: adaptive steps")
+    references = [_angles_and_tips(run, _take(sats, k, not shared[0]), ys_a[k]) for k in rows]
+    median_steps = int(np.median(steps_a[rows]))
+    angle_tol, tip_tol = probe_tolerances(cfg.settings.rtol)
+    n_steps = _rung(median_steps // 4)
+    for _ in range(PROBE_DOUBLINGS + 1):
+        if n_steps > median_steps:
+            break  # more steps than the adaptive controller takes: no gain left
+        fixed = cfg.settings.replace(fixed_steps=n_steps)
+        ys_f, code_f, _, ratio_f = (
+            np.asarray(r)
+            for r in solve_batch(sats, orbits, ics, ts, fixed, shared, cfg.torque_law, cfg.loads)
+        )
+        angle_diff = tip_diff = 0.0
+        ok = bool(np.all(code_f[rows] == 0))
+        for k, (ref_angles, ref_tips) in zip(rows, references):
+            if not ok:
+                break
+            angles, tips = _angles_and_tips(run, _take(sats, k, not shared[0]), ys_f[k])
+            d = angles - ref_angles
+            angle_diff = max(angle_diff, float(np.max(np.abs(np.arctan2(np.sin(d), np.cos(d))))))
+            scale = max(float(np.max(np.abs(ref_tips))), 1e-300)
+            tip_diff = max(tip_diff, float(np.max(np.abs(tips - ref_tips))) / scale)
+            ok = angle_diff <= angle_tol and tip_diff <= tip_tol
+        if ok:
+            ratio = float(np.max(ratio_f[rows]))
+            return StepPlan(
+                fixed_steps=n_steps,
+                error_ratio_limit=ERROR_RATIO_MARGIN * max(ratio, 1.0),
+                probe_adaptive_steps=median_steps,
+                probe_error_ratio=ratio,
+                probe_angle_difference_rad=angle_diff,
+                probe_tip_difference=tip_diff,
+            )
+        n_steps *= 2
+    note = (
+        "fixed steps fewer than the adaptive ones did not reproduce the first chunk's adaptive "
+        "runs: adaptive steps"
+    )
+    # Where the booms stay excited, the explicit reference may take fewer steps: measure it on
+    # the same chunk and say so.
+    explicit = cfg.settings.replace(solver="dopri8", fixed_steps=0)
+    _, code_d, steps_d, _ = (
+        np.asarray(r)
+        for r in solve_batch(sats, orbits, ics, ts, explicit, shared, cfg.torque_law, cfg.loads)
+    )
+    done = [k for k in rows if code_d[k] == 0]
+    if done:
+        median_d = int(np.median(steps_d[done]))
+        note += f" ({median_steps} per run; solver = 'dopri8' takes {median_d})"
+        if 2 * median_d < median_steps:
+            warnings.warn(
+                f"this study's runs take a median {median_steps} steps with solver = "
+                f"'{cfg.settings.solver}' and {median_d} with solver = 'dopri8' (its booms stay "
+                "excited): set simulation.solver = 'dopri8' for this study",
+                stacklevel=2,
+            )
+    return StepPlan(probe_adaptive_steps=median_steps, note=note)
+
+
+def run_chunk(config_toml: str, chunk: int, plan: StepPlan | None = None) -> dict[str, np.ndarray]:
+    """Compute one chunk (in any process): name -> array over its samples (rows start:stop).
+
+    `plan`: the study's ``StepPlan`` (default ``step_plan(config_toml)``, computed once per
+    process). Requires 64-bit JAX (``jax_enable_x64``); see ``monte_carlo``.
+    """
+    run = prepare(config_toml)
+    plan = step_plan(config_toml) if plan is None else plan
+    return _compute_chunk(run, plan, _chunk_inputs(run, chunk))
+
+
+def _chunk_inputs(run: MonteCarloRun, chunk: int):
+    """The host-side work of a chunk: its drawn values and stacked models (see ``_chunk_models``)."""
+    start, stop = run.chunk_range(chunk)
+    n = stop - start
+    values = run.settings.draw(run.nominal, np.arange(start, stop))
+    return n, values, *_chunk_models(run, values, n)
+
+
+def _compute_chunk(run: MonteCarloRun, plan: StepPlan, inputs) -> dict[str, np.ndarray]:
+    n, values, (sats, orbits, ics), invalid = inputs
+    cfg, settings = run.config, run.settings
+    ts = jnp.asarray(run.ts)
+    shared = run.shared_models
+    step_settings = cfg.settings.replace(fixed_steps=plan.fixed_steps)
+    ys, code, steps, ratio = solve_batch(
+        sats, orbits, ics, ts, step_settings, shared, cfg.torque_law, cfg.loads
+    )
+    if plan.fixed_steps:
+        # Samples harder to integrate than the probe (or failed under fixed steps): again,
+        # with adaptive steps.
+        redo = np.array(~(ratio <= plan.error_ratio_limit) | (code != 0))
+        redo[n:] = False
+        redo[list(invalid)] = False
+        rows = np.flatnonzero(redo)
+        if len(rows):
+            ys_a, code_a, steps_a, _ = _adaptive_rows(run, (sats, orbits, ics), rows)
+            ys = jnp.asarray(ys).at[rows].set(ys_a)
+            code = jnp.asarray(code).at[rows].set(code_a)
+            steps = jnp.asarray(steps).at[rows].set(steps_a)
     summaries, series = summarise_batch(
         sats,
         ics,
@@ -201,7 +449,6 @@ def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
         shared[0],
     )
     del ys
-    n = len(indices)
     out = {name: np.array(v[:n]) for name, v in summaries.items()}
     out["num_steps"] = np.array(steps[:n])
     out["result"] = out["result"].astype(np.int16)
@@ -221,7 +468,8 @@ def run_chunk(config_toml: str, chunk: int) -> dict[str, np.ndarray]:
         for name in SUMMARIES:
             out[name][k] = np.nan
     out["failure"] = failure.astype(str)
-    for name, v in series.items():
+    # The coarse series, when the study keeps any (``series_saves = 0``: summaries only).
+    for name, v in series.items() if len(run.series_index) else ():
         v = np.array(v[:n])
         v[list(invalid)] = np.nan
         out[name] = v
@@ -294,7 +542,13 @@ def _codes_attr() -> dict:
     return {str(k): v for k, v in RESULT_CODES.items()}
 
 
-def _init_store(path: Path, run: MonteCarloRun, config_toml: str, overwrite: bool) -> None:
+def _check_store(path: Path, config_toml: str, overwrite: bool) -> dict | None:
+    """Check (or, with `overwrite`, remove) an existing store at `path`; its attributes when it
+    holds this run (to resume), None when a new store is to be created.
+
+    **Raises:** ``ValueError`` for a store of another run or a path that is not a store;
+    ``FileNotFoundError`` for a missing output folder.
+    """
     fingerprint = _fingerprint(config_toml)
     if path.exists() and overwrite:
         if not _store.is_store(path):
@@ -313,14 +567,18 @@ def _init_store(path: Path, run: MonteCarloRun, config_toml: str, overwrite: boo
                 f"{path}: holds a run of a different configuration (or chunk size); "
                 "use another --out, or --overwrite to start afresh"
             )
-        return
+        return attrs
     if not path.parent.is_dir():
         raise FileNotFoundError(f"output folder not found: {path.parent} (for {path})")
+    return None
+
+
+def _create_store(path: Path, run: MonteCarloRun, config_toml: str, plan: StepPlan) -> None:
     variables, coords = _store_variables(run)
     attrs = {
         "title": "flexsat Monte Carlo results",
         "format": _store.FORMAT,
-        "fingerprint": fingerprint,
+        "fingerprint": _fingerprint(config_toml),
         "config_toml": config_toml,
         "flexsat_version": __version__,
         "samples": run.settings.samples,
@@ -331,6 +589,7 @@ def _init_store(path: Path, run: MonteCarloRun, config_toml: str, overwrite: boo
         "duration_s": float(run.ts[-1]),
         "orbital_period_s": float(run.config.orbit.period),
         "n_modes": int(run.config.satellite.n_modes),
+        **plan.as_attrs(),
     }
     coords["sample"] = np.arange(run.settings.samples)
     _store.create_store(path, variables, attrs, run.settings.chunk_size, initial=coords)
@@ -342,15 +601,20 @@ def _save(path: Path, run: MonteCarloRun, chunk: int, data: dict) -> None:
     _store.mark_done(path, chunk)
 
 
-def _dask_task(config_toml: str, chunk: int):
+def _dask_task(config_toml: str, chunk: int, plan: StepPlan):
     # Dask workers are separate processes: they must enable float64 themselves. The compiled
     # programs are cached per process (the jit caches of ``solve_batch`` and
     # ``summarise_batch``), so each worker compiles once.
     jax.config.update("jax_enable_x64", True)
-    return chunk, run_chunk(config_toml, chunk)
+    return chunk, run_chunk(config_toml, chunk, plan)
 
 
-def _run_dask(client, path, run, config_toml, todo, on_done: Callable) -> None:
+def _dask_plan(config_toml: str) -> StepPlan:
+    jax.config.update("jax_enable_x64", True)
+    return step_plan(config_toml)
+
+
+def _run_dask(client, path, run, config_toml, plan, todo, on_done: Callable) -> None:
     from distributed import as_completed
 
     n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
@@ -359,7 +623,9 @@ def _run_dask(client, path, run, config_toml, todo, on_done: Callable) -> None:
     prefix = f"flexsat-mc-{_fingerprint(config_toml)[:12]}-{time.time_ns()}"
 
     def submit(chunk):
-        return client.submit(_dask_task, config_toml, chunk, key=f"{prefix}-{chunk}", pure=False)
+        return client.submit(
+            _dask_task, config_toml, chunk, plan, key=f"{prefix}-{chunk}", pure=False
+        )
 
     futures = as_completed([submit(pending.pop(0)) for _ in range(min(window, len(pending)))])
     for fut in futures:
@@ -369,6 +635,38 @@ def _run_dask(client, path, run, config_toml, todo, on_done: Callable) -> None:
         on_done(chunk, data)
         if pending:
             futures.add(submit(pending.pop(0)))
+
+
+def _run_local(path: Path, run: MonteCarloRun, plan: StepPlan, todo, on_done: Callable) -> None:
+    """The chunks `todo` in this process, as a pipeline: while one chunk is integrated (XLA
+    runs without the GIL), a helper thread builds the next chunk's models and another writes
+    the finished one to the store. Whatever happens (an error, Ctrl-C), every chunk computed
+    is written and marked before this returns or raises."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def save(chunk, data):
+        _save(path, run, chunk, data)
+        on_done(chunk, data)
+
+    with (
+        ThreadPoolExecutor(1, thread_name_prefix="flexsat-mc-inputs") as inputs_pool,
+        ThreadPoolExecutor(1, thread_name_prefix="flexsat-mc-store") as store_pool,
+    ):
+        writes = []
+        try:
+            upcoming = inputs_pool.submit(_chunk_inputs, run, todo[0]) if todo else None
+            for i, chunk in enumerate(todo):
+                inputs = upcoming.result()
+                if i + 1 < len(todo):
+                    upcoming = inputs_pool.submit(_chunk_inputs, run, todo[i + 1])
+                data = _compute_chunk(run, plan, inputs)
+                writes.append(store_pool.submit(save, chunk, data))
+                # At most one write in flight: a failing store stops the run at once.
+                while len(writes) > 1:
+                    writes.pop(0).result()
+        finally:
+            for w in writes:
+                w.result()
 
 
 def monte_carlo(
@@ -409,53 +707,73 @@ def monte_carlo(
             "first"
         )
     path = Path(store)
-    _init_store(path, run, config_toml, overwrite)
-    done = _store.done_chunks(path)
-    todo = [c for c in range(run.n_chunks) if c not in done]
-    already = sum(run.chunk_range(c)[1] - run.chunk_range(c)[0] for c in done)
-
+    attrs = _check_store(path, config_toml, overwrite)
     from tqdm.auto import tqdm
 
-    bar = tqdm(
-        total=run.settings.samples,
-        initial=already,
-        unit="sample",
-        desc="monte carlo",
-        disable=not progress,
-        smoothing=0.1,
-    )
-    failed = [0]
-
-    def on_done(chunk, data):
-        start, stop = run.chunk_range(chunk)
-        failed[0] += int(np.count_nonzero(data["result"] != 0))
-        bar.update(stop - start)
-        bar.set_postfix(failed=failed[0], refresh=False)
-
-    try:
-        if local:
-            for chunk in todo:
-                data = run_chunk(config_toml, chunk)
-                _save(path, run, chunk, data)
-                on_done(chunk, data)
-        elif client is not None:
-            _run_dask(client, path, run, config_toml, todo, on_done)
-        else:
-            from distributed import Client, LocalCluster
-
-            if scheduler is not None:
-                with Client(scheduler) as cl:
-                    _run_dask(cl, path, run, config_toml, todo, on_done)
+    def execute(cl) -> None:
+        plan = None if attrs is None else StepPlan.from_attrs(attrs)
+        if plan is None:
+            if progress and _step_mode(run) == "fixed":
+                tqdm.write("monte carlo: choosing the fixed step from the first chunk ...")
+            if cl is None:
+                plan = step_plan(config_toml)
             else:
-                with (
-                    LocalCluster(
-                        n_workers=int(workers), threads_per_worker=1, processes=True
-                    ) as cluster,
-                    Client(cluster) as cl,
-                ):
-                    _run_dask(cl, path, run, config_toml, todo, on_done)
-    finally:
-        bar.close()
+                plan = cl.submit(_dask_plan, config_toml, pure=False).result()
+            if progress and plan.note:
+                tqdm.write(f"monte carlo: {plan.note}")
+            if progress and plan.fixed_steps:
+                tqdm.write(
+                    f"monte carlo: {plan.fixed_steps} fixed steps per run (first chunk: median "
+                    f"{plan.probe_adaptive_steps} adaptive steps, differences "
+                    f"{plan.probe_angle_difference_rad:.1e} rad, "
+                    f"{100 * plan.probe_tip_difference:.2g}% of the tip deflection)"
+                )
+        if attrs is None:
+            _create_store(path, run, config_toml, plan)
+        done = _store.done_chunks(path)
+        todo = [c for c in range(run.n_chunks) if c not in done]
+        already = sum(run.chunk_range(c)[1] - run.chunk_range(c)[0] for c in done)
+        bar = tqdm(
+            total=run.settings.samples,
+            initial=already,
+            unit="sample",
+            desc="monte carlo",
+            disable=not progress,
+            smoothing=0.1,
+        )
+        failed = [0]
+
+        def on_done(chunk, data):
+            start, stop = run.chunk_range(chunk)
+            failed[0] += int(np.count_nonzero(data["result"] != 0))
+            bar.update(stop - start)
+            bar.set_postfix(failed=failed[0], refresh=False)
+
+        try:
+            if cl is None:
+                _run_local(path, run, plan, todo, on_done)
+            else:
+                _run_dask(cl, path, run, config_toml, plan, todo, on_done)
+        finally:
+            bar.close()
+
+    if local:
+        execute(None)
+    elif client is not None:
+        execute(client)
+    elif scheduler is not None:
+        from distributed import Client
+
+        with Client(scheduler) as cl:
+            execute(cl)
+    else:
+        from distributed import Client, LocalCluster
+
+        with (
+            LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True) as cluster,
+            Client(cluster) as cl,
+        ):
+            execute(cl)
     return open_monte_carlo(path)
 
 
@@ -488,4 +806,6 @@ __all__ = [
     "open_monte_carlo",
     "prepare",
     "run_chunk",
+    "step_plan",
+    "StepPlan",
 ]

@@ -48,7 +48,9 @@ _MC_KEYS: dict[str, tuple[str, Any]] = {
     "series_saves": ("int", 101),
     "capture_threshold": ("number", 0.5),
     "final_window": ("number", 0.25),
+    "step": ("str", "auto"),
 }
+STEP_MODES = ("auto", "fixed", "adaptive")
 _INT_MIN = {"samples": 1, "seed": 0, "chunk_size": 1, "series_saves": 0}
 
 
@@ -120,6 +122,11 @@ class MonteCarloSettings:
       this over the final window of the run; otherwise it *tumbled*.
     - `final_window`: the fraction (0, 1] of the run at its end over which the final libration
       amplitude (max pointing error) is taken.
+    - `step`: ``"fixed"``: every sample takes the same number of equal steps, chosen once per
+      study from a probe sample and checked sample by sample (``flexsat._montecarlo``:
+      samples whose local errors exceed the probe's are integrated again adaptively);
+      ``"adaptive"``: the PID controller's steps per sample; ``"auto"`` (default): fixed with
+      the exponential integrator (``simulation.solver = "exprk4"``), adaptive otherwise.
     - `dispersions`: the ``Dispersion`` of each dispersed parameter, in path order.
     """
 
@@ -129,6 +136,7 @@ class MonteCarloSettings:
     series_saves: int = 101
     capture_threshold: float = 0.5
     final_window: float = 0.25
+    step: str = "auto"
     dispersions: tuple[Dispersion, ...] = ()
 
     def to_table(self) -> dict:
@@ -235,6 +243,11 @@ def parse_montecarlo(table) -> MonteCarloSettings:
         if kind == "int":
             if not isinstance(v, int) or isinstance(v, bool) or v < _INT_MIN[key]:
                 raise ValueError(f"montecarlo.{key} = {v!r}: must be an integer >= {_INT_MIN[key]}")
+        elif kind == "str":
+            if v not in STEP_MODES:
+                raise ValueError(
+                    f"montecarlo.{key} = {v!r}: must be one of {', '.join(STEP_MODES)}"
+                )
         elif not _is_number(v) or not math.isfinite(v):
             raise ValueError(f"montecarlo.{key} = {v!r}: must be a number")
         values[key] = float(v) if kind == "number" else v
