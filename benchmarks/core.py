@@ -60,13 +60,16 @@ def main(argv=None) -> int:
 
     # Compile time of the first solve (fresh process) and warm time per orbit.
     t0 = time.perf_counter()
-    ys, result, steps = fs.solve(sat, orbit, ic, ts, rtol=rtol, atol=atol)
+    ys, result, steps = fs.solve(sat, orbit, ic, ts, rtol=rtol, atol=atol, solver="dopri8")
     ys.block_until_ready()
     first = time.perf_counter() - t0
     if result != diffrax.RESULTS.successful:
         raise RuntimeError(f"the benchmark trajectory failed: {result}")
     orbit_wall, orbit_all = median_time(
-        lambda: fs.solve(sat, orbit, ic, ts, rtol=rtol, atol=atol)[0].block_until_ready(), repeats
+        lambda: fs.solve(sat, orbit, ic, ts, rtol=rtol, atol=atol, solver="dopri8")[
+            0
+        ].block_until_ready(),
+        repeats,
     )
     compile_s = first - orbit_wall
     steps = int(steps)

@@ -5,8 +5,10 @@ Run from the repository root: ``python -m benchmarks gradients [--quick] [--orbi
 
 The loss is a fit-style misfit, the mean square of pitch, yaw and roll at 2001 saves over a
 20-orbit run of the built-in default satellite (n = 2, damping on), differentiated with respect
-to EJ, the tip mass and the log decrement through the whole diffrax solve. Figures (medians of
-warm runs, compile time apart):
+to EJ, the tip mass and the log decrement through the whole diffrax solve, with the default
+solver settings (the exponential integrator at rtol 1e-8, atol 1e-9) and with Dopri8 at rtol
+1e-8, atol 1e-10 in the same run. Figures per solver (medians of warm runs, compile time
+apart):
 
 - ``forward_s``: one ``flexsat.solve``;
 - ``gradient_s`` / ``ratio``: one ``jax.value_and_grad`` of the loss, per adjoint:
@@ -50,6 +52,76 @@ def _device_peak():
     return None if not stats else stats.get("peak_bytes_in_use")
 
 
+SOLVERS = {
+    "exprk4": fs.SolverSettings(),  # the default: exponential integrator, rtol 1e-8, atol 1e-9
+    "dopri8": fs.SolverSettings(rtol=1e-8, atol=1e-10, solver="dopri8"),
+}
+
+
+def _measure(settings, sat, orbit, ic, ts, x0, repeats) -> dict:
+    def model(x):
+        return eqx.tree_at(
+            lambda s: (s.booms.bending_stiffness, s.booms.tip_mass, s.booms.log_decrement),
+            sat,
+            (x[0], x[1], x[2]),
+        )
+
+    def loss(x, adjoint):
+        s = model(x)
+        ys, _, _ = fs.solve(s, orbit, ic, ts, settings=settings, adjoint=adjoint)
+        ang = fs.observables(fs.coefficients(s), ys)
+        return jnp.mean(ang["pitch"] ** 2 + ang["yaw"] ** 2 + ang["roll"] ** 2)
+
+    t0 = time.perf_counter()
+    ys, result, steps = fs.solve(sat, orbit, ic, ts, settings=settings)
+    ys.block_until_ready()
+    fwd_first = time.perf_counter() - t0
+    if result != diffrax.RESULTS.successful:
+        raise RuntimeError(f"the benchmark trajectory failed: {result}")
+    steps = int(steps)
+    fwd, _ = median_time(
+        lambda: fs.solve(sat, orbit, ic, ts, settings=settings)[0].block_until_ready(), repeats
+    )
+    rss_fwd = _rss_mb()
+    label = f"{settings.solver} rtol {settings.rtol:g}"
+    print(f"{label} forward: {fwd:.3f} s warm ({fwd_first:.1f} s first), {steps} steps")
+    adjoints = {
+        "checkpoint_default": diffrax.RecursiveCheckpointAdjoint(),
+        "checkpoint_per_step": diffrax.RecursiveCheckpointAdjoint(checkpoints=steps + 100),
+    }
+    out = {}
+    gradient = None
+    for name, adj in adjoints.items():
+        vg = eqx.filter_jit(jax.value_and_grad(lambda x, adj=adj: loss(x, adj)))
+        t0 = time.perf_counter()
+        _val, g = vg(x0)
+        g.block_until_ready()
+        first = time.perf_counter() - t0
+        med, _ = median_time(lambda vg=vg: vg(x0)[1].block_until_ready(), repeats)
+        rss = _rss_mb()
+        gradient = [float(v) for v in np.asarray(g)]
+        out[name] = {
+            "gradient_s": med,
+            "first_call_s": first,
+            "ratio": med / fwd,
+            "peak_rss_mb": rss,
+            "gradient": gradient,
+        }
+        print(
+            f"{label} {name}: gradient {med:.3f} s warm ({first:.1f} s first), "
+            f"ratio {med / fwd:.2f}, peak RSS {rss:.0f} MB"
+        )
+    return {
+        **settings.as_dict(),
+        "steps": steps,
+        "forward_s": fwd,
+        "forward_first_call_s": fwd_first,
+        "rss_after_forward_mb": rss_fwd,
+        "adjoints": out,
+        "gradient": gradient,
+    }
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m benchmarks gradients", description=__doc__.splitlines()[0]
@@ -62,77 +134,27 @@ def main(argv=None) -> int:
     cfg = load_config(None)
     sat, orbit, ic = cfg.satellite, cfg.orbit, cfg.initial
     ts = jnp.linspace(0.0, args.orbits * float(orbit.period), 2001)
-    rtol, atol = 1e-8, 1e-10
     x0 = jnp.array([5.0, 5.0, 0.03])
-
-    def model(x):
-        return eqx.tree_at(
-            lambda s: (s.booms.bending_stiffness, s.booms.tip_mass, s.booms.log_decrement),
-            sat,
-            (x[0], x[1], x[2]),
-        )
-
-    def loss(x, adjoint):
-        s = model(x)
-        ys, _, _ = fs.solve(s, orbit, ic, ts, rtol=rtol, atol=atol, adjoint=adjoint)
-        ang = fs.observables(fs.coefficients(s), ys)
-        return jnp.mean(ang["pitch"] ** 2 + ang["yaw"] ** 2 + ang["roll"] ** 2)
-
     rss0 = _rss_mb()
-    t0 = time.perf_counter()
-    ys, result, steps = fs.solve(sat, orbit, ic, ts, rtol=rtol, atol=atol)
-    ys.block_until_ready()
-    fwd_first = time.perf_counter() - t0
-    if result != diffrax.RESULTS.successful:
-        raise RuntimeError(f"the benchmark trajectory failed: {result}")
-    steps = int(steps)
-    fwd, _ = median_time(
-        lambda: fs.solve(sat, orbit, ic, ts, rtol=rtol, atol=atol)[0].block_until_ready(), repeats
-    )
-    rss_fwd = _rss_mb()
-    print(
-        f"forward: {fwd:.3f} s warm ({fwd_first:.1f} s first), {steps} steps, RSS {rss_fwd:.0f} MB"
-    )
-
-    adjoints = {
-        "checkpoint_default": diffrax.RecursiveCheckpointAdjoint(),
-        "checkpoint_per_step": diffrax.RecursiveCheckpointAdjoint(checkpoints=steps + 100),
+    solvers = {
+        name: _measure(settings, sat, orbit, ic, ts, x0, repeats)
+        for name, settings in SOLVERS.items()
     }
-    out = {}
-    for name, adj in adjoints.items():
-        vg = eqx.filter_jit(jax.value_and_grad(lambda x, adj=adj: loss(x, adj)))
-        t0 = time.perf_counter()
-        _val, g = vg(x0)
-        g.block_until_ready()
-        first = time.perf_counter() - t0
-        med, _ = median_time(lambda vg=vg: vg(x0)[1].block_until_ready(), repeats)
-        rss = _rss_mb()
-        out[name] = {
-            "gradient_s": med,
-            "first_call_s": first,
-            "ratio": med / fwd,
-            "peak_rss_mb": rss,
-            "gradient": [float(v) for v in np.asarray(g)],
-        }
-        print(
-            f"{name}: gradient {med:.3f} s warm ({first:.1f} s first), ratio {med / fwd:.2f}, "
-            f"peak RSS {rss:.0f} MB"
-        )
+    default = solvers["exprk4"]
     data = {
         "benchmark": "gradients",
         "satellite": "built-in default (flexsat config --default), n = 2, log decrement 0.03",
         "orbits": args.orbits,
         "saves": int(ts.shape[0]),
-        "rtol": rtol,
-        "atol": atol,
-        "solver": "dopri8",
         "parameters": ["bending_stiffness", "tip_mass", "log_decrement"],
-        "steps": steps,
-        "forward_s": fwd,
-        "forward_first_call_s": fwd_first,
         "rss_start_mb": rss0,
-        "rss_after_forward_mb": rss_fwd,
-        "adjoints": out,
+        "solvers": solvers,
+        # The default solver's gradient against the explicit reference's (both converged
+        # approximations of the same derivative).
+        "gradient_difference_rel": float(
+            np.max(np.abs(np.subtract(default["gradient"], solvers["dopri8"]["gradient"])))
+            / np.max(np.abs(solvers["dopri8"]["gradient"]))
+        ),
         "device_peak_bytes": _device_peak(),
         "quick": bool(args.quick),
         "repeats": repeats,

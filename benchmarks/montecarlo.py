@@ -78,6 +78,7 @@ orbits = 1.0
 saves = 201
 rtol = {RTOL}
 atol = {ATOL}
+solver = "dopri8"
 
 [montecarlo]
 samples = {samples}

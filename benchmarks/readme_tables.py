@@ -20,14 +20,17 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 def solvers_table(data: dict) -> str:
     lines = [
         "| satellite | n | solver | rtol | steps | ms / orbit | angle error (rad) "
-        "| tip error (of max) | batch of 32 (samples/s) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| tip error (of max) | Monte Carlo, 1 process (samples/s) | 2 workers (samples/s) "
+        "| fixed steps |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in data["rows"]:
+        pool = r.get("mc2_samples_per_s")
         lines.append(
             f"| {r['satellite']} | {r['n_modes']} | {r['solver']} | {r['rtol']:.0e} "
             f"| {r['steps']} | {r['orbit_wall_ms']:.1f} | {r['angle_error_rad']:.1e} "
-            f"| {100 * r['tip_error_rel']:.2f}% | {r['batch32_samples_per_s']:.1f} |"
+            f"| {100 * r['tip_error_rel']:.2f}% | {r['mc_samples_per_s']:.1f} "
+            f"| {'-' if pool is None else f'{pool:.1f}'} | {r['mc_fixed_steps'] or '-'} |"
         )
     m = data["machine"]
     lines.append("")

@@ -1,11 +1,12 @@
-"""Integrators side by side: steps, wall time per orbit, accuracy and batched throughput.
+"""Integrators side by side: steps, wall time per orbit, accuracy, batched and Monte Carlo
+throughput.
 
-Run from the repository root: ``python -m benchmarks solvers [--quick]``. Writes
+Run from the repository root: ``python -m benchmarks solvers [--quick] [--no-workers]``. Writes
 ``benchmarks/results/solvers.json``. For the built-in default satellite and a stiff dumbbell
 (EJ = 60 N m^2 booms on a 100 kg hub, J = [20, 25, 15] kg m^2, L = 15 m, 1.5 kg booms, 4 kg
-tips), n = 1..4 modes per plane, one orbit from the default initial attitude, and Dopri8,
-Kvaerno5 and the exponential integrator at rtol 1e-6 / atol 1e-9 (the Monte Carlo benchmark's
-tolerance), the exponential integrator also at rtol 1e-7 (its recommended tolerance):
+tips), n = 1..4 modes per plane, one orbit from the default initial attitude, the default
+settings (the exponential integrator at rtol 1e-8 / atol 1e-9) and Dopri8 at rtol 1e-8 / atol
+1e-10 (the explicit reference, the previous default), all in one run:
 
 - ``steps``: accepted plus rejected steps of one orbit;
 - ``orbit_wall_ms``: warm wall time of one orbit (median), compilation apart (``compile_s``);
@@ -13,7 +14,14 @@ tolerance), the exponential integrator also at rtol 1e-7 (its recommended tolera
   rtol 1e-11 / atol 1e-14; ``tip_error_rel``: largest tip-deflection error over the run
   relative to the largest tip deflection;
 - ``batch32_samples_per_s``: one orbit of 32 samples (initial angles differ, the satellite is
-  shared) in one vmapped program (``flexsat._studies._montecarlo.solve_batch``), warm.
+  shared) in one vmapped program (``flexsat._studies._montecarlo.solve_batch``), warm, adaptive
+  steps;
+- ``mc_samples_per_s`` / ``mc2_samples_per_s``: ``flexsat.monte_carlo`` end to end (chunks of
+  32, store writes included) of a one-orbit study of the satellite with its tip mass (5%),
+  log decrement, initial angles (0.02 rad) and rates dispersed, in this process and on a local
+  pool of two worker processes, warm (a first identical run compiles and chooses the step
+  plan); ``mc_fixed_steps``: the study's fixed step count (0: adaptive), ``mc_redone``: samples
+  integrated again adaptively, ``mc_plan_s``: the cost of choosing the plan (a warm call).
 """
 
 from __future__ import annotations
@@ -40,13 +48,10 @@ SATELLITES = {
         "booms": dict(length=15.0, mass=1.5, tip_mass=4.0, bending_stiffness=60.0),
     },
 }
-# (solver, rtol, atol): each at the Monte Carlo benchmark's tolerance; the exponential
-# integrator also at its recommended one.
+# (solver, rtol, atol)
 SOLVERS = (
-    ("dopri8", 1e-6, 1e-9),
-    ("kvaerno5", 1e-6, 1e-9),
-    ("exprk4", 1e-6, 1e-9),
-    ("exprk4", 1e-7, 1e-9),
+    ("exprk4", 1e-8, 1e-9),  # the default settings
+    ("dopri8", 1e-8, 1e-10),
 )
 REFERENCE = fs.SolverSettings(rtol=1e-11, atol=1e-14, max_steps=5_000_000)
 BATCH = 32
@@ -77,7 +82,88 @@ def _observables(sat, ys, orientation="along_track"):
     return angles, np.asarray(obs["tip_deflection"])
 
 
-def measure(name: str, n: int, solver: str, rtol: float, atol: float, repeats: int) -> dict:
+def _study_toml(sat, orbit, solver, rtol, atol, samples, seed=0) -> str:
+    from flexsat.config import config_from_models
+
+    text = config_from_models(
+        sat, orbit, None, orbits=1.0, saves=201, rtol=rtol, atol=atol, solver=solver
+    ).to_toml()
+    tip = float(sat.booms.tip_mass)
+    return (
+        text
+        + f"""
+[montecarlo]
+samples = {samples}
+seed = {seed}
+chunk_size = 32
+series_saves = 51
+
+[montecarlo.dispersions]
+"booms.tip_mass" = {{ distribution = "truncated_normal", mean = {tip}, std = {0.05 * tip}, low = 0.0 }}
+"booms.log_decrement" = {{ distribution = "lognormal", median = 0.03, sigma = 0.3 }}
+"attitude.angles" = {{ distribution = "normal", mean = [0.1, 0.02, 0.05], std = 0.02 }}
+"attitude.rates" = {{ distribution = "normal", mean = 0.0, std = 2e-5 }}
+"""
+    )
+
+
+def monte_carlo_rates(sat, orbit, solver, rtol, atol, workers: bool) -> dict:
+    import tempfile
+    from pathlib import Path
+
+    from flexsat import _montecarlo
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        probe = _study_toml(sat, orbit, solver, rtol, atol, 64)
+        t0 = time.perf_counter()
+        fs.monte_carlo(probe, tmp / "first.zarr")
+        first = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        fs.monte_carlo(probe, tmp / "warm.zarr")
+        rate = 64 / (time.perf_counter() - t0)
+        samples = int(min(2048, max(64, 32 * round(rate * 8 / 32))))
+        text = _study_toml(sat, orbit, solver, rtol, atol, samples)
+        fs.monte_carlo(text, tmp / "compile.zarr")  # the plan of this study, cached
+        _montecarlo.step_plan.cache_clear()
+        t0 = time.perf_counter()
+        plan = _montecarlo.step_plan(text)
+        out["mc_plan_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        ds = fs.monte_carlo(text, tmp / "run.zarr")
+        wall = time.perf_counter() - t0
+        steps = ds["num_steps"].values
+        out.update(
+            mc_samples=samples,
+            mc_samples_per_s=samples / wall,
+            mc_first_run_s=first,
+            mc_failed=int((ds["result"].values != 0).sum()),
+            mc_fixed_steps=plan.fixed_steps,
+            mc_redone=int((steps != plan.fixed_steps).sum()) if plan.fixed_steps else 0,
+            mc_median_steps=float(np.median(steps)),
+        )
+        if workers:
+            from distributed import Client, LocalCluster
+
+            with (
+                LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster,
+                Client(cluster) as client,
+            ):
+                big = _study_toml(sat, orbit, solver, rtol, atol, 2 * samples)
+                # Warm both workers: each compiles the chunk programs, and the step plan is
+                # chosen (and its programs compiled) by whichever worker takes it.
+                fs.monte_carlo(big, tmp / "pool_warm.zarr", client=client)
+                fs.monte_carlo(big, tmp / "pool_warm2.zarr", client=client)
+                t0 = time.perf_counter()
+                fs.monte_carlo(big, tmp / "pool.zarr", client=client)
+                out["mc2_samples_per_s"] = 2 * samples / (time.perf_counter() - t0)
+    return out
+
+
+def measure(
+    name: str, n: int, solver: str, rtol: float, atol: float, repeats: int, workers: bool = True
+) -> dict:
     from flexsat.config import load_config
 
     cfg = load_config(None)
@@ -128,27 +214,56 @@ def measure(name: str, n: int, solver: str, rtol: float, atol: float, repeats: i
         "batch32_samples_per_s": BATCH / batch_wall,
         "batch32_compile_s": batch_first - batch_wall,
     }
+    row.update(monte_carlo_rates(sat, orbit, solver, rtol, atol, workers))
     print(
         f"{name:<11} n={n} {solver:<9} {rtol:.0e} {row['steps']:>7} steps {row['orbit_wall_ms']:8.1f} ms"
         f"  angle err {angle_err:.1e} rad  tip err {tip_err:.1e}"
-        f"  batch32 {row['batch32_samples_per_s']:7.1f} samples/s",
+        f"  batch32 {row['batch32_samples_per_s']:7.1f}/s  MC {row['mc_samples_per_s']:7.1f}/s"
+        f"  MC 2 workers {row.get('mc2_samples_per_s', float('nan')):7.1f}/s"
+        f" (fixed steps {row['mc_fixed_steps']}, redone {row['mc_redone']})",
         flush=True,
     )
     return row
 
 
+def speedups(rows) -> list[dict]:
+    """The default settings over Dopri8, per satellite and n, for each throughput figure."""
+    out = []
+    for r in rows:
+        if r["solver"] != "exprk4":
+            continue
+        base = next(
+            b
+            for b in rows
+            if b["solver"] == "dopri8"
+            and b["satellite"] == r["satellite"]
+            and b["n_modes"] == r["n_modes"]
+        )
+        entry = {"satellite": r["satellite"], "n_modes": r["n_modes"]}
+        entry["orbit"] = base["orbit_wall_ms"] / r["orbit_wall_ms"]
+        for key in ("batch32_samples_per_s", "mc_samples_per_s", "mc2_samples_per_s"):
+            if key in r and key in base:
+                entry[key.replace("_samples_per_s", "")] = r[key] / base[key]
+        out.append(entry)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks solvers", description=__doc__)
     ap.add_argument("--quick", action="store_true", help="n = 2 and 4 only, fewer repeats")
+    ap.add_argument("--no-workers", action="store_true", help="skip the two-worker pool runs")
     args = ap.parse_args(argv)
     repeats = 3 if args.quick else 5
     modes = (2, 4) if args.quick else (1, 2, 3, 4)
     rows = [
-        measure(name, n, solver, rtol, atol, repeats)
+        measure(name, n, solver, rtol, atol, repeats, not args.no_workers)
         for name in SATELLITES
         for n in modes
         for solver, rtol, atol in SOLVERS
     ]
-    path = write("solvers", {"machine": machine(), "quick": args.quick, "rows": rows})
+    path = write(
+        "solvers",
+        {"machine": machine(), "quick": args.quick, "rows": rows, "speedups": speedups(rows)},
+    )
     print(f"wrote {path}")
     return 0
