@@ -27,7 +27,6 @@ settings (the exponential integrator at rtol 1e-8 / atol 1e-9) and Dopri8 at rto
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 
 import jax
@@ -143,7 +142,7 @@ def monte_carlo_rates(sat, orbit, solver, rtol, atol, workers: bool) -> dict:
             mc_fixed_steps=plan.fixed_steps,
             mc_redone=int((steps != plan.fixed_steps).sum()) if plan.fixed_steps else 0,
             mc_median_steps=float(np.median(steps)),
-            mc_plan=dataclasses.asdict(plan),
+            mc_plan=plan.as_attrs(),
         )
         if workers:
             from distributed import Client, LocalCluster
