@@ -269,6 +269,16 @@ def _angles_and_tips(run: MonteCarloRun, sat, ys):
     return angles, np.asarray(obs["tip_deflection"])
 
 
+def _solve_chunk(run: MonteCarloRun, models, fixed_steps: int = 0, solver: str | None = None):
+    """``solve_batch`` of a chunk's (stacked or shared) `models` with the study's settings,
+    `fixed_steps` equal steps (0: adaptive) and optionally another `solver`."""
+    cfg = run.config
+    settings = cfg.settings.replace(fixed_steps=fixed_steps, solver=solver)
+    return solve_batch(
+        *models, jnp.asarray(run.ts), settings, run.shared_models, cfg.torque_law, cfg.loads
+    )
+
+
 def _take(tree, rows, stacked: bool):
     """Rows `rows` of a stacked model (a shared one as it is)."""
     return jax.tree.map(lambda x: x[rows], tree) if stacked else tree
@@ -277,25 +287,20 @@ def _take(tree, rows, stacked: bool):
 def _adaptive_rows(run: MonteCarloRun, models, rows):
     """`rows` of a chunk integrated with adaptive steps, in batches of ``REDO_BATCH`` (a second,
     smaller compiled program: a batch costs as much as its slowest sample times its width)."""
-    cfg, shared = run.config, run.shared_models
+    shared = run.shared_models
     sats, orbits, ics = models
-    adaptive = cfg.settings.replace(fixed_steps=0)
     width = min(REDO_BATCH, run.settings.chunk_size)
     out = []
     for k in range(0, len(rows), width):
         group = list(rows[k : k + width])
         group += [group[-1]] * (width - len(group))
         idx = np.asarray(group)
-        res = solve_batch(
+        group_models = (
             _take(sats, idx, not shared[0]),
             _take(orbits, idx, not shared[1]),
             _take(ics, idx, True),
-            jnp.asarray(run.ts),
-            adaptive,
-            shared,
-            cfg.torque_law,
-            cfg.loads,
         )
+        res = _solve_chunk(run, group_models)
         out.append([np.asarray(r)[: min(width, len(rows) - k)] for r in res])
     return [np.concatenate(parts) for parts in zip(*out)]
 
@@ -311,30 +316,18 @@ def step_plan(config_toml: str) -> StepPlan:
     N; then with N equal steps. The plan takes N when every probe sample's fixed-step run
     agrees with its adaptive run within ``probe_tolerances`` in pitch, yaw and roll and in the
     tip deflections, and doubles N otherwise (``PROBE_DOUBLINGS`` times, and never beyond the
-    median adaptive step count; then it falls back to adaptive steps). Every sample's local error estimate is then compared with the largest of
-    the probe's (``ERROR_RATIO_MARGIN``): a sample that is harder to integrate than every
-    probe sample is integrated again adaptively, so no sample's accuracy rests on the probe
-    alone.
+    median adaptive step count; then it falls back to adaptive steps). Every sample's local
+    error estimate is then compared with the largest of the probe's (``ERROR_RATIO_MARGIN``): a
+    sample that is harder to integrate than every probe sample is integrated again adaptively,
+    so no sample's accuracy rests on the probe alone.
     """
     run = prepare(config_toml)
     if _step_mode(run) == "adaptive":
         return StepPlan()
-    cfg, ts, shared = run.config, jnp.asarray(run.ts), run.shared_models
+    cfg, shared = run.config, run.shared_models
     n, _, models, invalid = _chunk_inputs(run, 0)
-    sats, orbits, ics = models
-    ys_a, code_a, steps_a, _ = (
-        np.asarray(r)
-        for r in solve_batch(
-            sats,
-            orbits,
-            ics,
-            ts,
-            cfg.settings.replace(fixed_steps=0),
-            shared,
-            cfg.torque_law,
-            cfg.loads,
-        )
-    )
+    sats = models[0]
+    ys_a, code_a, steps_a, _ = (np.asarray(r) for r in _solve_chunk(run, models))
     rows = [k for k in range(n) if k not in invalid and code_a[k] == 0]
     if not rows:
         return StepPlan(note="no sample of the first chunk ran adaptively: adaptive steps")
@@ -345,11 +338,7 @@ def step_plan(config_toml: str) -> StepPlan:
     for _ in range(PROBE_DOUBLINGS + 1):
         if n_steps > median_steps:
             break  # more steps than the adaptive controller takes: no gain left
-        fixed = cfg.settings.replace(fixed_steps=n_steps)
-        ys_f, code_f, _, ratio_f = (
-            np.asarray(r)
-            for r in solve_batch(sats, orbits, ics, ts, fixed, shared, cfg.torque_law, cfg.loads)
-        )
+        ys_f, code_f, _, ratio_f = (np.asarray(r) for r in _solve_chunk(run, models, n_steps))
         angle_diff = tip_diff = 0.0
         ok = bool(np.all(code_f[rows] == 0))
         for k, (ref_angles, ref_tips) in zip(rows, references):
@@ -378,11 +367,7 @@ def step_plan(config_toml: str) -> StepPlan:
     )
     # Where the booms stay excited, the explicit reference may take fewer steps: measure it on
     # the same chunk and say so.
-    explicit = cfg.settings.replace(solver="dopri8", fixed_steps=0)
-    _, code_d, steps_d, _ = (
-        np.asarray(r)
-        for r in solve_batch(sats, orbits, ics, ts, explicit, shared, cfg.torque_law, cfg.loads)
-    )
+    _, code_d, steps_d, _ = (np.asarray(r) for r in _solve_chunk(run, models, solver="dopri8"))
     done = [k for k in rows if code_d[k] == 0]
     if done:
         median_d = int(np.median(steps_d[done]))
@@ -417,14 +402,10 @@ def _chunk_inputs(run: MonteCarloRun, chunk: int):
 
 
 def _compute_chunk(run: MonteCarloRun, plan: StepPlan, inputs) -> dict[str, np.ndarray]:
-    n, values, (sats, orbits, ics), invalid = inputs
-    cfg, settings = run.config, run.settings
-    ts = jnp.asarray(run.ts)
-    shared = run.shared_models
-    step_settings = cfg.settings.replace(fixed_steps=plan.fixed_steps)
-    ys, code, steps, ratio = solve_batch(
-        sats, orbits, ics, ts, step_settings, shared, cfg.torque_law, cfg.loads
-    )
+    n, values, models, invalid = inputs
+    sats, _, ics = models
+    settings, ts, shared = run.settings, jnp.asarray(run.ts), run.shared_models
+    ys, code, steps, ratio = _solve_chunk(run, models, plan.fixed_steps)
     if plan.fixed_steps:
         # Samples harder to integrate than the probe (or failed under fixed steps): again,
         # with adaptive steps.
@@ -433,7 +414,7 @@ def _compute_chunk(run: MonteCarloRun, plan: StepPlan, inputs) -> dict[str, np.n
         redo[list(invalid)] = False
         rows = np.flatnonzero(redo)
         if len(rows):
-            ys_a, code_a, steps_a, _ = _adaptive_rows(run, (sats, orbits, ics), rows)
+            ys_a, code_a, steps_a, _ = _adaptive_rows(run, models, rows)
             ys = jnp.asarray(ys).at[rows].set(ys_a)
             code = jnp.asarray(code).at[rows].set(code_a)
             steps = jnp.asarray(steps).at[rows].set(steps_a)
