@@ -9,6 +9,8 @@ import statistics
 import time
 from pathlib import Path
 
+from flexsat._files import write_text
+
 RESULTS = Path(__file__).parent / "results"
 
 
@@ -48,5 +50,4 @@ def median_time(fn, repeats: int) -> tuple[float, list[float]]:
 def write(name: str, data: dict) -> Path:
     RESULTS.mkdir(parents=True, exist_ok=True)
     path = RESULTS / f"{name}.json"
-    path.write_text(json.dumps(data, indent=2) + "\n")
-    return path
+    return write_text(path, json.dumps(data, indent=2) + "\n")

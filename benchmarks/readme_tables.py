@@ -8,9 +8,9 @@ are rewritten (the file is replaced atomically).
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
+
+from flexsat._files import write_text
 
 from ._common import RESULTS
 
@@ -55,11 +55,5 @@ def main(argv=None) -> int:
         body = render(json.loads(source.read_text(encoding="utf-8")))
         text = f"{head}{start}\n{body}\n{end}{tail}"
         print(f"README: table {name} from {source}")
-    fd, tmp = tempfile.mkstemp(dir=README.parent, suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, README)
+    write_text(README, text)
     return 0

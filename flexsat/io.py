@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from ._files import atomic_output, write_text
 from ._numerics._simulate import register_dataset_converter
 from ._physics._satellite import boom_geometry
 
@@ -175,8 +176,10 @@ def _aux_variables(traj, config_toml: str) -> dict:
 
 
 def save_results(ds: xr.Dataset, path: str | Path) -> None:
-    """Write a results dataset to a netCDF-4 file (h5netcdf engine)."""
-    ds.to_netcdf(Path(path), engine=ENGINE)
+    """Write a results dataset to a netCDF-4 file (h5netcdf engine), atomically: a kill at any
+    instant leaves the old file or the complete new one (``flexsat._files.atomic_output``)."""
+    with atomic_output(path) as tmp:
+        ds.to_netcdf(tmp, engine=ENGINE)
 
 
 def load_results(path: str | Path) -> xr.Dataset:
@@ -203,19 +206,18 @@ register_dataset_converter(trajectory_to_dataset)
 
 
 def write_json(data: dict, path: str | Path, indent: int | None = 2) -> Path:
-    """Write a JSON document (a result's ``as_dict()``) with a final newline."""
-    path = Path(path)
-    path.write_text(json.dumps(data, indent=indent) + "\n")
-    return path
+    """Write a JSON document (a result's ``as_dict()``) with a final newline, atomically."""
+    return write_text(path, json.dumps(data, indent=indent) + "\n")
 
 
 def save_stability_map(result, path: str | Path) -> Path:
-    """Write a ``StabilityMap``: JSON for ``.json``, else NetCDF-4."""
+    """Write a ``StabilityMap``: JSON for ``.json``, else NetCDF-4 (atomically, both)."""
     path = Path(path)
     if path.suffix == ".json":
         write_json(result.as_dict(), path, indent=None)
     else:
-        result.to_xarray().to_netcdf(path, engine=ENGINE)
+        with atomic_output(path) as tmp:
+            result.to_xarray().to_netcdf(tmp, engine=ENGINE)
     return path
 
 

@@ -13,8 +13,15 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ._files import atomic_output
 from ._studies._report import summarize_monte_carlo
 from ._studies._stability import StabilityMap, classical_boundaries
+
+
+def _save(fig: Figure, path: Path) -> None:
+    """Write the figure as PNG, atomically (``flexsat._files.atomic_output``)."""
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
 
 
 def _new_figure(nrows: int, height: float) -> tuple[Figure, np.ndarray]:
@@ -98,7 +105,7 @@ def plot_trajectory(ds, path: str | Path) -> Path:
         ax.grid(True, alpha=0.3)
 
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return path
 
 
@@ -129,7 +136,7 @@ def plot_modes(modes, path: str | Path) -> Path:
     ax.set_title("natural modes" + ("" if modes.stable else " (UNSTABLE equilibrium)"))
     ax.grid(True, axis="x", alpha=0.3)
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return path
 
 
@@ -176,7 +183,7 @@ def plot_monte_carlo(ds, path: str | Path) -> Path:
     )
     fig.suptitle(f"flexsat Monte Carlo: {s['ran']} samples")
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return path
 
 
@@ -216,7 +223,7 @@ def plot_stability(result: StabilityMap, path, title: str | None = None) -> Path
     ax.set_xlabel(result.names[0])
     ax.set_ylabel(result.names[1])
     ax.set_title(title or "stability map (hatched: unstable; black: boundary)")
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return Path(path)
 
 
@@ -245,7 +252,7 @@ def plot_fit(obs, curves: dict, times, path: str | Path) -> Path:
         ax.legend(loc="upper right", fontsize="small")
     axes[0].set_title("fit: data, initial guess and fitted model")
     axes[-1].set_xlabel("time (s)")
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return Path(path)
 
 
@@ -259,7 +266,7 @@ def plot_design_convergence(result, path: str | Path) -> Path:
     ax.set_xlabel("outer iteration")
     ax.legend(fontsize="small")
     ax.set_title("design convergence")
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return Path(path)
 
 
@@ -273,7 +280,7 @@ def plot_librations(runs: dict, path: str | Path, title: str = "libration") -> P
     axes[0].legend(fontsize="small")
     axes[0].set_title(title)
     axes[-1].set_xlabel("time (orbits)")
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return Path(path)
 
 
@@ -285,7 +292,7 @@ def plot_sensitivity(rows, output: str, path: str | Path) -> Path:
     ax.barh(labs[::-1], vals[::-1])
     ax.set_xlabel(f"d ln {output} / d ln p")
     ax.set_title(f"sensitivity of {output}")
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return Path(path)
 
 

@@ -1,0 +1,187 @@
+"""Files the product writes: atomically, and only to paths checked before the work starts.
+
+Every file flexsat writes (results, figures, JSON, the Monte Carlo store's records) goes through
+``atomic_output``: the content is written to a temporary file in the target's folder, flushed
+and synced to disk, then renamed over the target (``os.replace``, atomic on POSIX). A process
+killed at any instant (``kill -9`` included) leaves either the old file or the complete new one
+under the final name, never a partial file; the temporary (``.NAME.XXXX.tmp.SUFFIX``) is removed
+on any error or interruption that Python sees.
+
+``check_outputs`` refuses, before any computation, output paths that cannot work: a folder that
+does not exist or is not writable, a path that is a directory, an output that is one of the
+inputs (the configuration, a data file) or another output of the same command.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_FILE_MODE = 0o666 & ~_umask()
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # some file systems cannot sync a directory; the rename itself is still atomic
+    finally:
+        os.close(fd)
+
+
+# The temporaries being written now, and whether the process is closing (``abandon``).
+_PENDING: set[Path] = set()
+_PENDING_LOCK = threading.Lock()
+_CLOSING = threading.Event()
+
+
+def register_temporary(path: Path) -> None:
+    """Count `path` (a temporary file or folder) among those ``abandon`` removes."""
+    with _PENDING_LOCK:
+        if _CLOSING.is_set():
+            raise KeyboardInterrupt("the process is closing")
+        _PENDING.add(Path(path))
+
+
+def release_temporary(path: Path) -> None:
+    with _PENDING_LOCK:
+        _PENDING.discard(Path(path))
+
+
+def abandon() -> list[Path]:
+    """Remove every temporary still being written, and refuse new ones: for a process about to
+    exit on an interruption (``os._exit``), so that it leaves no partial output behind."""
+    with _PENDING_LOCK:
+        _CLOSING.set()
+        pending = sorted(_PENDING)
+        _PENDING.clear()
+    for path in pending:
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            with contextlib.suppress(OSError):
+                path.unlink()
+    return pending
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | Path) -> Iterator[Path]:
+    """Context manager: yields a temporary path beside `path`; write the file there.
+
+    On a normal exit the temporary is synced and renamed over `path` (with the permissions a
+    newly created file gets); on an exception (``KeyboardInterrupt`` included) it is removed
+    and `path` is untouched. The temporary keeps `path`'s suffix, so that writers which infer
+    the format from the name (matplotlib, xarray) pick the right one.
+    """
+    path = Path(path)
+    folder = path.parent
+    fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=folder)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        register_temporary(tmp)
+        yield tmp
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.chmod(tmp, _FILE_MODE)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    finally:
+        release_temporary(tmp)
+    _fsync_dir(folder)
+
+
+def write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write `data` to `path` atomically (``atomic_output``)."""
+    path = Path(path)
+    with atomic_output(path) as tmp:
+        tmp.write_bytes(data)
+    return path
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write `text` (UTF-8) to `path` atomically (``atomic_output``)."""
+    return write_bytes(path, text.encode("utf-8"))
+
+
+def _same(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return a.resolve() == b.resolve()
+
+
+def check_outputs(
+    outputs: dict[str, str | Path | None], inputs: dict[str, str | Path | None] | None = None
+) -> None:
+    """Refuse unusable output paths before any work, with one line naming the option.
+
+    **Arguments:**
+
+    - `outputs`: option name (``"--out"``) -> the path it writes (None: not written).
+    - `inputs`: option name (``"config"``) -> a file the command reads (None: none).
+
+    **Raises:** ``ValueError`` if an output is a directory, is one of the inputs or another
+    output; ``FileNotFoundError`` if its folder does not exist; ``PermissionError`` if the folder
+    is not writable (or the file exists and is not).
+    """
+    seen: dict[str, Path] = {}
+    ins = {k: Path(v) for k, v in (inputs or {}).items() if v is not None}
+    for option, value in outputs.items():
+        if value is None:
+            continue
+        path = Path(value)
+        if path.is_dir():
+            raise ValueError(f"{option} {path}: is a directory, not a file")
+        folder = path.parent
+        if not folder.is_dir():
+            raise FileNotFoundError(f"{option} {path}: output folder not found: {folder}")
+        for name, other in ins.items():
+            if _same(path, other):
+                raise ValueError(f"{option} {path}: is the {name} this command reads")
+        for name, other in seen.items():
+            if _same(path, other):
+                raise ValueError(f"{option} {path}: is also the {name} file of this command")
+        try:  # a real probe: permission bits say nothing to root or on a read-only mount
+            fd, probe = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".probe", dir=folder)
+        except OSError as err:
+            raise PermissionError(
+                f"{option} {path}: cannot write in the folder {folder} ({err.strerror})"
+            ) from None
+        os.close(fd)
+        os.unlink(probe)
+        if path.exists() and not os.access(path, os.W_OK):
+            raise PermissionError(f"{option} {path}: the file exists and is read-only")
+        seen[option] = path
+
+
+__all__ = [
+    "abandon",
+    "atomic_output",
+    "check_outputs",
+    "register_temporary",
+    "release_temporary",
+    "write_bytes",
+    "write_text",
+]
