@@ -9,7 +9,9 @@ the saved states.
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import warnings
 
 import diffrax
 import equinox as eqx
@@ -17,9 +19,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._physics._attitude import nominal_dcm
+from .._physics._checks import check_range
 from .._physics._coefficients import Coefficients, coefficients
 from .._physics._dynamics import (
     Params,
+    inertia_tensor,
     jacobi_integral,
     loads_initial_aux,
     mass_matrix,
@@ -33,6 +38,7 @@ from .._physics._observables import state_observables
 from .._physics._orbit import Orbit
 from .._physics._satellite import Satellite
 from ._exponential import linear_part
+from ._monitor import BudgetError, HostMonitor, RunMonitor, monitored
 from ._settings import EXPONENTIAL_SOLVERS, SolverSettings, resolve_settings, run_length_s
 
 
@@ -92,7 +98,17 @@ def solve_with_error_ratio(
 
 @eqx.filter_jit
 def _solve(
-    sat, orbit, ic, ts, settings: SolverSettings, torque_law, loads, adjoint, progress, fused=False
+    sat,
+    orbit,
+    ic,
+    ts,
+    settings: SolverSettings,
+    torque_law,
+    loads,
+    adjoint,
+    progress,
+    fused=False,
+    monitor_id=None,
 ):
     coeffs = coefficients(sat)
     params = Params(coeffs, orbit, torque_law_or_none(torque_law), loads)
@@ -104,13 +120,15 @@ def _solve(
         # The linear part about the nominal attitude, undeformed booms at rest.
         nominal = initial_state(sat, orbit, InitialConditions(orientation=ic.orientation))
         linear = linear_part(vector_field, 0.0, jnp.concatenate([nominal, aux0]), params, fused)
-    det0 = _schur_det(coeffs, jnp.zeros(coeffs.n_coordinates))
+    minors0 = _leading_minors(schur_complement(coeffs, jnp.zeros(coeffs.n_coordinates)))
 
     def out_of_range(t, y, args, **kwargs):
-        # Stop before the second-order model's mass matrix becomes singular (deformation too
-        # large for it) or the state stops being finite; ``simulate`` explains which.
+        # Stop before the second-order model's mass matrix stops being positive definite
+        # (deformation too large for it) or the state stops being finite; ``simulate`` explains
+        # which.
         q = y[7 : 7 + coeffs.n_coordinates]
-        return (_schur_det(coeffs, q) < 1e-6 * det0) | ~jnp.all(jnp.isfinite(y))
+        margin = _model_margin(coeffs, q, minors0)
+        return (margin < MODEL_MARGIN) | ~jnp.all(jnp.isfinite(y))
 
     fixed = settings.fixed_steps
     sol = diffrax.diffeqsolve(
@@ -128,17 +146,42 @@ def _solve(
         max_steps=fixed + 1 if fixed else settings.max_steps,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
         throw=False,
-        progress_meter=diffrax.TqdmProgressMeter() if progress else diffrax.NoProgressMeter(),
+        progress_meter=_progress_meter(progress, monitor_id),
         event=diffrax.Event(out_of_range),
     )
     ratio = sol.solver_state[1] if linear is not None else jnp.nan
     return sol.ys, sol.result, sol.stats["num_steps"], ratio
 
 
-def _schur_det(coeffs: Coefficients, q):
-    """det of the attitude Schur complement Theta - G A^-1 G^T of M(q) (> 0 iff M(q) is PD)."""
-    s = schur_complement(coeffs, q)
-    return s[0] @ jnp.cross(s[1], s[2])
+def _progress_meter(progress: bool, monitor_id):
+    if monitor_id is not None:  # ``simulate``: signals, budget and bar watched from the host
+        return RunMonitor(monitor_id)
+    return diffrax.TqdmProgressMeter() if progress else diffrax.NoProgressMeter()
+
+
+# The model is judged out of its range where a leading minor of the Schur complement falls
+# below this share of its value for undeformed booms.
+MODEL_MARGIN = 1e-6
+
+
+def _leading_minors(s):
+    """The three leading principal minors of a 3x3 matrix."""
+    return jnp.stack([s[0, 0], s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0], s[0] @ jnp.cross(s[1], s[2])])
+
+
+def _model_margin(coeffs: Coefficients, q, minors0):
+    """How far M(q) is from losing positive definiteness: the smallest leading principal minor of
+    the attitude Schur complement S(q) = Theta - G A^-1 G^T relative to its value at q = 0
+    (`minors0`). M(q) is positive definite iff S(q) is (A is), iff all three minors are > 0
+    (Sylvester's criterion): the determinant alone can be positive with two negative
+    eigenvalues, far outside the model's range."""
+    return jnp.min(_leading_minors(schur_complement(coeffs, q)) / minors0)
+
+
+@jax.jit
+def _start_margin(coeffs: Coefficients, q):
+    zeros = jnp.zeros_like(q)
+    return _model_margin(coeffs, q, _leading_minors(schur_complement(coeffs, zeros)))
 
 
 @functools.partial(jax.jit, static_argnums=(3, 4))
@@ -240,6 +283,107 @@ def _failure_reason(result, coeffs, y_last, max_steps, solver="exprk4"):
     return reason
 
 
+@contextlib.contextmanager
+def _budget_as_integration_error():
+    try:
+        yield
+    except BudgetError as err:
+        raise IntegrationError(f"integration stopped early: {err}") from None
+
+
+def _check_start(coeffs: Coefficients, ic: InitialConditions) -> None:
+    """Refuse, before compiling, an initial deformation outside the model's range."""
+    for name, v in (("attitude.modal_q", ic.q), ("attitude.modal_qdot", ic.qdot)):
+        if v is not None:
+            check_range(name, v)
+    if ic.q is None:
+        return
+    q = np.asarray(ic.q, float)
+    margin = float(_start_margin(coeffs, jnp.asarray(q)))
+    if not margin >= MODEL_MARGIN:
+        shown = np.array2string(q, precision=4, separator=", ", threshold=8)
+        raise ValueError(
+            f"attitude.modal_q = {shown}: outside the range of the small-deformation "
+            "(second-order) model, whose mass matrix is not positive definite there (margin "
+            f"{margin:.3g} of the undeformed booms'); start with smaller modal deflections"
+        )
+
+
+# Stability limits of the explicit solvers along the imaginary axis, h omega_max (generous:
+# the controllers of the adaptive runs measured here settle at 3.6-3.9 for Dopri8); the
+# exponential and implicit solvers have none.
+_STABILITY_LIMIT = {"dopri8": 6.0, "dopri5": 4.0, "tsit5": 4.0}
+
+
+def _check_budget(coeffs: Coefficients, settings: SolverSettings, duration_s: float) -> None:
+    """Refuse, before compiling, a run whose step count the top bending frequency alone puts
+    beyond ``max_steps`` (explicit solvers: their step is bounded by its stability)."""
+    limit = _STABILITY_LIMIT.get(settings.solver)
+    if limit is None or settings.fixed_steps:
+        return
+    a_inv_k = np.asarray(coeffs.a_inv) @ np.asarray(coeffs.k)
+    omega_max = float(np.sqrt(max(np.max(np.linalg.eigvals(a_inv_k).real), 0.0)))
+    needed = duration_s * omega_max / limit
+    if needed > settings.max_steps:
+        raise ValueError(
+            f"simulation.max_steps = {settings.max_steps}: solver {settings.solver!r} needs at "
+            f"least {needed:.3g} steps for this run (its stability bounds the step to "
+            f"{limit:g} / {omega_max:.4g} rad/s, the top bending frequency); use solver = "
+            "'exprk4' (steps set by accuracy), fewer booms.modes, or raise simulation.max_steps"
+        )
+
+
+def _warn_if_unstable(coeffs: Coefficients, orbit: Orbit, ic: InitialConditions, law) -> None:
+    """Warn when the nominal orientation is an unstable equilibrium of the rigid satellite
+    (closed-form gravity-gradient conditions; ``flexsat.modes`` gives the flexible analysis).
+
+    Judged only where the conditions apply: circular orbit, no control torque, principal axes
+    along the orbital frame."""
+    if law is not None or float(orbit.eccentricity) != 0.0:
+        return
+    c_nom = nominal_dcm(ic.orientation)
+    theta = np.asarray(inertia_tensor(coeffs, jnp.zeros(coeffs.n_coordinates)))
+    inertia = c_nom.T @ theta @ c_nom  # orbital axes: z1 along track, z2 normal, z3 vertical
+    i1, i2, i3 = np.diag(inertia)
+    if np.abs(inertia - np.diag(np.diag(inertia))).max() > 1e-9 * np.trace(inertia):
+        return
+    k1, k3 = (i2 - i3) / i1, (i2 - i1) / i3
+    pitch = k1 > k3
+    roll_yaw = k1 * k3 > 0 and 1 + 3 * k1 + k1 * k3 > 4 * np.sqrt(k1 * k3)
+    if not (pitch and roll_yaw):
+        which = " and ".join(n for n, ok in (("pitch", pitch), ("roll-yaw", roll_yaw)) if not ok)
+        warnings.warn(
+            f"the nominal orientation {ic.orientation!r} is an unstable equilibrium ({which}; "
+            f"inertia ratios k1 = {k1:.4g}, k3 = {k3:.4g}): the attitude will leave it "
+            "(`flexsat modes` for the linear analysis)",
+            UserWarning,
+            stacklevel=3,
+        )
+
+
+def _anomaly_fraction(orbit: Orbit, duration_s: float):
+    """Map the fraction of the run's time done to the fraction of its true-anomaly sweep done."""
+    e = float(orbit.eccentricity)
+    if e == 0.0:
+        return None
+    n = float(orbit.mean_motion)
+    nu0 = float(orbit.true_anomaly)
+    e0 = 2.0 * np.arctan2(np.sqrt(1 - e) * np.sin(nu0 / 2), np.sqrt(1 + e) * np.cos(nu0 / 2))
+    m0 = e0 - e * np.sin(e0)
+
+    def swept(m):  # true anomaly at mean anomaly m, unwrapped (revolutions counted)
+        revs = np.round(m / (2 * np.pi))
+        mm = m - 2 * np.pi * revs  # in [-pi, pi], where nu(mm) is continuous and in [-pi, pi]
+        ecc = mm + e * np.sin(mm) if e < 0.8 else np.copysign(np.pi, mm)
+        for _ in range(60):  # Newton on Kepler's equation
+            ecc -= (ecc - e * np.sin(ecc) - mm) / (1 - e * np.cos(ecc))
+        nu = 2.0 * np.arctan2(np.sqrt(1 + e) * np.sin(ecc / 2), np.sqrt(1 - e) * np.cos(ecc / 2))
+        return 2 * np.pi * revs + nu
+
+    start, total = swept(m0), swept(m0 + n * duration_s) - swept(m0)
+    return lambda p: (swept(m0 + n * duration_s * p) - start) / total
+
+
 def simulate(
     sat: Satellite,
     orbit: Orbit,
@@ -280,18 +424,33 @@ def simulate(
     duration_s = run_length_s(orbit, duration_s=duration_s, orbits=orbits, saves=saves)
     settings = resolve_settings(settings, rtol=rtol, atol=atol, solver=solver, max_steps=max_steps)
     ts = np.linspace(0.0, float(duration_s), int(saves))
-    ys, result, num_steps = solve(
-        sat,
-        orbit,
-        ic,
-        ts,
-        settings=settings,
-        torque_law=torque_law,
-        loads=tuple(loads),
-        progress=progress,
-    )
-    ys = np.asarray(ys)
     coeffs = coefficients(sat)
+    _check_start(coeffs, ic)
+    _check_budget(coeffs, settings, duration_s)
+    _warn_if_unstable(coeffs, orbit, ic, torque_law)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(
+            total=100, unit="%", bar_format="{percentage:.1f}%|{bar}| [{elapsed}<{remaining}]"
+        )
+    host = HostMonitor(duration_s, settings.max_steps, _anomaly_fraction(orbit, duration_s), bar)
+    with _budget_as_integration_error(), monitored(host) as monitor_id:
+        ys, result, num_steps, _ = _solve(
+            sat,
+            orbit,
+            ic,
+            ts,
+            settings,
+            torque_law,
+            tuple(loads),
+            None,
+            False,
+            False,
+            monitor_id,
+        )
+        ys = np.asarray(ys)
     finite = np.all(np.isfinite(ys), axis=1)
     if result != diffrax.RESULTS.successful or not finite.all():
         n_ok = int(np.argmin(finite)) if not finite.all() else len(ts)
