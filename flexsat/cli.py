@@ -1,17 +1,29 @@
 """The ``flexsat`` command line: simulate, modes, plot, config, montecarlo, report.
 
 Every subcommand takes an optional TOML configuration (``flexsat.config``; none = the built-in
-default satellite). Bad input (``ValueError``, a missing file) prints one line
-``flexsat: error: ...`` on stderr and exits with status 2; a failed integration exits with 1.
-The CLI enables 64-bit JAX (``jax_enable_x64``) before it builds any array: the library itself
-never changes JAX's global configuration.
+default satellite). The CLI enables 64-bit JAX (``jax_enable_x64``) before it builds any array:
+the library itself never changes JAX's global configuration.
+
+Exit status: 0 success; 1 a failed integration; 2 bad input or an unusable file (one line
+``flexsat: error: ...`` on stderr); 130 interrupted by Ctrl-C (SIGINT), 143 by SIGTERM.
+
+Outputs are checked before any work (their folders exist and are writable, none is a directory,
+an input of the command or another output) and written atomically (``flexsat._files``). A
+command runs in a worker thread while the main thread waits for it, so that Ctrl-C or SIGTERM
+stops it within a fraction of a second wherever it is (compiling, integrating, in LAPACK): the
+main thread removes the temporaries being written, prints one line saying what was saved, and
+ends the process. A Monte Carlo run stops the same way; its store keeps every finished chunk
+and the same command resumes it.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -19,12 +31,33 @@ from pathlib import Path
 import numpy as np
 
 EXIT_OK, EXIT_INTEGRATION, EXIT_USAGE = 0, 1, 2
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
+
+EPILOG = (
+    "exit status: 0 success, 1 a failed integration, 2 bad input or an unusable file, "
+    "130 interrupted (Ctrl-C), 143 terminated (SIGTERM)"
+)
+
+# The files this invocation has finished writing (for the message of an interruption).
+_WRITTEN: list[str] = []
+
+
+def _wrote(path) -> str:
+    _WRITTEN.append(str(path))
+    return str(path)
+
+
+def _check_outputs(outputs: dict, inputs: dict | None = None) -> None:
+    from ._files import check_outputs
+
+    check_outputs(outputs, inputs)
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="flexsat",
         description="Gravity-gradient satellite with two flexible booms (Kharitonova 1966).",
+        epilog=EPILOG,
     )
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -161,18 +194,21 @@ def _simulate(args) -> int:
 
     cfg = _config.load_config(args.config)
     out = Path(args.out)
-    # Check the outputs' folders before a long run rather than fail after it.
-    for path in [out] + ([] if args.no_plot else [Path(args.plot)]):
-        if not path.parent.is_dir():
-            raise FileNotFoundError(f"output folder not found: {path.parent} (for {path})")
+    _check_outputs(
+        {"--out": out, "--plot": None if args.no_plot else args.plot}, {"config": args.config}
+    )
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     start = time.perf_counter()
-    traj = simulate(
-        cfg.satellite, cfg.orbit, cfg.initial, progress=progress, **cfg.simulate_kwargs()
-    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        traj = simulate(
+            cfg.satellite, cfg.orbit, cfg.initial, progress=progress, **cfg.simulate_kwargs()
+        )
+    _warn_lines(caught)
     wall = time.perf_counter() - start
     ds = traj.to_xarray()
     io.save_results(ds, out)
+    _wrote(out)
     duration = float(traj.time[-1])
     lines = [
         f"duration     {duration:.6g} s ({duration / float(cfg.orbit.period):.4g} orbits), "
@@ -186,7 +222,7 @@ def _simulate(args) -> int:
     if not args.no_plot:
         from .plots import plot_trajectory
 
-        lines.append(f"plot         {plot_trajectory(ds, args.plot)}")
+        lines.append(f"plot         {_wrote(plot_trajectory(ds, args.plot))}")
     print("\n".join(lines))
     return EXIT_OK
 
@@ -196,6 +232,7 @@ def _modes(args) -> int:
     from ._numerics._linear import modes
 
     cfg = _config.load_config(args.config)
+    _check_outputs({"--plot": args.plot}, {"config": args.config})
     from ._physics._control import check_linearisable
 
     law = cfg.torque_law
@@ -216,7 +253,7 @@ def _modes(args) -> int:
     if args.plot:
         from .plots import plot_modes
 
-        plot_modes(result, args.plot)
+        _wrote(plot_modes(result, args.plot))
     if args.json:
         print(json.dumps(result.as_dict()))
         return EXIT_OK
@@ -239,9 +276,10 @@ def _plot(args) -> int:
     from .io import load_results
     from .plots import plot_trajectory
 
-    ds = load_results(args.results)
     out = Path(args.out) if args.out else Path(args.results).with_suffix(".png")
-    print(plot_trajectory(ds, out))
+    _check_outputs({"--out": out}, {"results file": args.results})
+    ds = load_results(args.results)
+    print(_wrote(plot_trajectory(ds, out)))
     return EXIT_OK
 
 
@@ -263,6 +301,11 @@ def _montecarlo(args) -> int:
     from ._montecarlo import monte_carlo
 
     cfg = _config.load_config(args.config)
+    store = Path(args.out)
+    if store.exists() and not store.is_dir():
+        raise ValueError(f"--out {store}: is a file, not a results store (a Zarr directory)")
+    # The store is a folder: check that the folder it goes in exists and takes new files.
+    _check_outputs({"--out": store.parent / f".{store.name}.probe"})
     if cfg.montecarlo is None:
         raise ValueError(f"{args.config}: a Monte Carlo run needs a [montecarlo] table")
     if args.workers is not None and args.scheduler is not None:
@@ -301,23 +344,20 @@ def _report(args) -> int:
     from ._studies._report import monte_carlo_report, summarize_monte_carlo
     from .plots import plot_monte_carlo
 
+    out = None
+    if not args.no_plot:
+        out = Path(args.plot) if args.plot else Path(str(Path(args.store)).rstrip("/") + ".png")
+        _check_outputs({"--plot": out})
     ds = open_monte_carlo(args.store).load()
     if args.json:
         print(json.dumps(summarize_monte_carlo(ds)))
     else:
         print(monte_carlo_report(ds))
-    if not args.no_plot:
-        out = Path(args.plot) if args.plot else Path(str(Path(args.store)).rstrip("/") + ".png")
-        path = plot_monte_carlo(ds, out)
+    if out is not None:
+        path = _wrote(plot_monte_carlo(ds, out))
         if not args.json:
             print(f"plot         {path}")
     return EXIT_OK
-
-
-def _check_out_dirs(*paths) -> None:
-    for path in paths:
-        if path is not None and not Path(path).parent.is_dir():
-            raise FileNotFoundError(f"output folder not found: {Path(path).parent} (for {path})")
 
 
 def _fit_cmd(args) -> int:
@@ -329,7 +369,10 @@ def _fit_cmd(args) -> int:
     from .plots import plot_fit
 
     cfg = _config.load_config(args.config)
-    _check_out_dirs(args.out, None if args.no_plot else args.plot)
+    _check_outputs(
+        {"--out": args.out, "--plot": None if args.no_plot else args.plot},
+        {"config": args.config, "data file": args.data},
+    )
     if not Path(args.data).is_file():
         raise FileNotFoundError(f"data file not found: {args.data}")
     try:
@@ -365,7 +408,7 @@ def _fit_cmd(args) -> int:
         f"{res.n_data} data"
     )
     write_json(res.as_dict(), args.out)
-    print(f"results      {args.out}")
+    print(f"results      {_wrote(args.out)}")
     if not args.no_plot:
         times = np.linspace(0.0, float(obs.times[-1]), 600)
         curves = {
@@ -375,7 +418,7 @@ def _fit_cmd(args) -> int:
                 ("fit", res.model),
             )
         }
-        print(f"plot         {plot_fit(obs, curves, times, args.plot)}")
+        print(f"plot         {_wrote(plot_fit(obs, curves, times, args.plot))}")
     return EXIT_OK
 
 
@@ -389,7 +432,8 @@ def _design_cmd(args) -> int:
     cfg = _config.load_config(args.config)
     if not cfg.design:
         raise ValueError(f"{args.config}: no [design] table (see `flexsat design --help`)")
-    _check_out_dirs(args.out, *(() if args.no_plot else (args.plot, args.libration_plot)))
+    plots = {} if args.no_plot else {"--plot": args.plot, "--libration-plot": args.libration_plot}
+    _check_outputs({"--out": args.out, **plots}, {"config": args.config})
     d = cfg.design
     problem = design_problem(
         cfg.satellite,
@@ -423,15 +467,15 @@ def _design_cmd(args) -> int:
     print("active: " + (", ".join(res.active) if res.active else "none"))
     print(("converged" if res.converged else "NOT converged") + f": {res.message}")
     write_json(res.as_dict(), args.out)
-    print(f"results      {args.out}")
+    print(f"results      {_wrote(args.out)}")
     if not args.no_plot:
-        plot_design_convergence(res, args.plot)
+        _wrote(plot_design_convergence(res, args.plot))
         duration = float(problem.ts[-1])
         runs = {
             label: simulate(*model, duration_s=duration, saves=401, settings=cfg.settings)
             for label, model in (("initial", problem.base), ("optimum", res.model))
         }
-        plot_librations(runs, args.libration_plot, "libration before and after the design")
+        _wrote(plot_librations(runs, args.libration_plot, "libration before and after the design"))
         print(f"plots        {args.plot}, {args.libration_plot}")
     return EXIT_OK
 
@@ -442,7 +486,7 @@ def _sensitivity_cmd(args) -> int:
     from .plots import plot_sensitivity
 
     cfg = _config.load_config(args.config)
-    _check_out_dirs(None if args.no_plot else args.plot)
+    _check_outputs({"--plot": None if args.no_plot else args.plot}, {"config": args.config})
     orbits = (
         cfg.orbits if cfg.orbits is not None else cfg.total_duration_s / float(cfg.orbit.period)
     )
@@ -479,7 +523,7 @@ def _sensitivity_cmd(args) -> int:
         for lab, nrm, raw in rows:
             print(f"{lab:<18}  {nrm:14.5g}  {raw:14.5g}")
     if not args.no_plot:
-        plot_sensitivity(rows, rank, args.plot)
+        _wrote(plot_sensitivity(rows, rank, args.plot))
         if not args.json:
             print(f"plot         {args.plot}")
     return EXIT_OK
@@ -504,7 +548,9 @@ def _stability_cmd(args) -> int:
     from .plots import plot_stability
 
     cfg = _config.load_config(args.config)
-    _check_out_dirs(args.out, None if args.no_plot else args.plot)
+    _check_outputs(
+        {"--out": args.out, "--plot": None if args.no_plot else args.plot}, {"config": args.config}
+    )
     if len(args.grid) != 2:
         raise ValueError(f"--grid: give exactly two grids, got {len(args.grid)}")
     grid = dict(parse_grid(g) for g in args.grid)
@@ -515,7 +561,7 @@ def _stability_cmd(args) -> int:
     res = stability_map(
         cfg.satellite, cfg.orbit, grid, cfg.orientation, cfg.torque_law, tol=args.tol
     )
-    save_stability_map(res, args.out)
+    _wrote(save_stability_map(res, args.out))
     n_stable = int(res.stable.sum())
     print(
         f"grid         {res.names[0]} x {res.names[1]}: {res.stable.size} points, "
@@ -524,7 +570,7 @@ def _stability_cmd(args) -> int:
         f"results      {args.out}"
     )
     if not args.no_plot:
-        print(f"plot         {plot_stability(res, args.plot)}")
+        print(f"plot         {_wrote(plot_stability(res, args.plot))}")
     return EXIT_OK
 
 
@@ -549,6 +595,37 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
 
+    previous = {
+        signal.SIGINT: signal.signal(signal.SIGINT, _on_signal),
+        signal.SIGTERM: signal.signal(signal.SIGTERM, _on_signal),
+    }
+    try:
+        if args.command == "montecarlo" and (args.workers or args.scheduler):
+            # In this thread, which only waits for the cluster: interrupted, the runner closes
+            # its pool on the way out. (In process, the store is safe against any stop: each
+            # chunk is written before it is marked done.)
+            return _run_command(args)
+        return _in_worker_thread(_run_command, args)
+    except KeyboardInterrupt as err:
+        return _interrupted(args, err)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+# The signal that interrupted this process (a KeyboardInterrupt raised where Python swallows
+# it, in a garbage-collection callback say, must still stop the command: see the join loop).
+_SIGNALLED: list[int] = []
+
+
+def _on_signal(signum, frame):
+    from ._numerics._monitor import Terminated
+
+    _SIGNALLED.append(signum)
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _run_command(args) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -563,6 +640,68 @@ def main(argv: list[str] | None = None) -> int:
         # OSError covers FileNotFoundError and unwritable output paths.
         print(_one_line(err), file=sys.stderr)
         return EXIT_USAGE
+
+
+def _in_worker_thread(command, args) -> int:
+    """Run `command(args)` in a daemon thread; the main thread waits in short, interruptible
+    joins (a Ctrl-C raises ``KeyboardInterrupt`` here within 0.1 s, however long the worker
+    stays inside XLA or LAPACK)."""
+    box: dict = {}
+
+    def target():
+        try:
+            box["status"] = command(args)
+        except BaseException as err:  # handed to the main thread
+            box["error"] = err
+
+    worker = threading.Thread(target=target, name=f"flexsat {args.command}", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.1)
+        if _SIGNALLED:
+            from ._numerics._monitor import Terminated
+
+            raise Terminated() if _SIGNALLED[0] == signal.SIGTERM else KeyboardInterrupt()
+    if "error" in box:
+        raise box["error"]
+    return box["status"]
+
+
+def _interrupted(args, err: KeyboardInterrupt) -> int:
+    """One line for an interrupted command; then end the process at once (a worker thread may
+    be deep inside XLA), leaving no partial output: temporaries are removed, and everything
+    finished was written atomically."""
+    from ._files import abandon
+    from ._numerics._monitor import Terminated
+
+    abandon()
+    terminated = isinstance(err, Terminated) or signal.SIGTERM in _SIGNALLED[:1]
+    how = "terminated (SIGTERM)" if terminated else "interrupted (Ctrl-C)"
+    if args.command == "montecarlo":
+        saved = _montecarlo_saved(args.out)
+    elif _WRITTEN:
+        saved = "written before the interruption: " + ", ".join(_WRITTEN)
+    else:
+        saved = "nothing was written"
+    print(f"\nflexsat: {how}: {args.command} stopped; {saved}", file=sys.stderr)
+    code = EXIT_SIGTERM if terminated else EXIT_SIGINT
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+def _montecarlo_saved(store) -> str:
+    from . import _store
+
+    path = Path(store)
+    if not _store.is_store(path):
+        return "no store was created; run the same command to start again"
+    try:
+        done = len(_store.done_chunks(path))
+        total = int(_store.read_attrs(path).get("n_chunks", 0))
+    except Exception:  # noqa: BLE001 -- a message on the way out; never a traceback
+        return f"the store {path} keeps its finished chunks; run the same command to resume"
+    return f"{done} of {total} chunks are saved in {path}; run the same command to resume"
 
 
 __all__ = ["main"]
