@@ -523,11 +523,18 @@ def _codes_attr() -> dict:
     return {str(k): v for k, v in RESULT_CODES.items()}
 
 
-def _check_store(path: Path, config_toml: str, overwrite: bool) -> dict | None:
-    """Check (or, with `overwrite`, remove) an existing store at `path`; its attributes when it
-    holds this run (to resume), None when a new store is to be created.
+_START_OVER = "start over with `flexsat montecarlo CONFIG --out STORE --overwrite`"
 
-    **Raises:** ``ValueError`` for a store of another run or a path that is not a store;
+
+def _check_store(
+    path: Path, config_toml: str, overwrite: bool, lock: _store.WriterLock
+) -> dict | None:
+    """Check (or, with `overwrite`, remove) an existing store at `path`, taking its writer's
+    `lock`; its attributes when it holds this run (to resume), None when a new store is to be
+    created (then `lock` holds the creation lock).
+
+    **Raises:** ``ValueError`` for a store of another run, of an older format or with damaged
+    root metadata, a path that is not a store, or a store in use by another process;
     ``FileNotFoundError`` for a missing output folder.
     """
     fingerprint = _fingerprint(config_toml)
@@ -536,25 +543,94 @@ def _check_store(path: Path, config_toml: str, overwrite: bool) -> dict | None:
             raise ValueError(
                 f"{path}: exists and is not a flexsat Monte Carlo store; not removing it"
             )
+        lock.hold_store()
+        lock.hold_creation()
         import shutil
 
         shutil.rmtree(path)
-    if path.exists():
-        if not _store.is_store(path):
-            raise ValueError(f"{path}: exists and is not a flexsat Monte Carlo store")
+    if not path.exists():
+        if not path.parent.is_dir():
+            raise FileNotFoundError(f"output folder not found: {path.parent} (for {path})")
+        lock.hold_creation()
+        if not path.exists():
+            return None
+        # Another process created it while this one waited for the creation lock.
+    if not _store.is_store(path):
+        raise ValueError(f"{path}: exists and is not a flexsat Monte Carlo store")
+    lock.hold_store()
+    lock.release_creation()
+    try:
         attrs = _store.read_attrs(path)
-        if attrs.get("format") != _store.FORMAT or attrs.get("fingerprint") != fingerprint:
+    except ValueError as err:
+        raise ValueError(f"store {path}: {err}: damaged beyond repair; {_START_OVER}") from None
+    if attrs.get("format") in _store.OLD_FORMATS:
+        raise ValueError(
+            f"store {path}: written by an older flexsat (format {attrs['format']}, without "
+            f"checksums) and cannot be resumed; {_START_OVER}, or use another --out"
+        )
+    if attrs.get("format") != _store.FORMAT or attrs.get("fingerprint") != fingerprint:
+        raise ValueError(
+            f"{path}: holds a run of a different configuration (or chunk size); "
+            "use another --out, or --overwrite to start afresh"
+        )
+    return attrs
+
+
+def _chunk_list(chunks) -> str:
+    chunks = sorted(chunks)
+    head = ", ".join(str(c) for c in chunks[:10])
+    return head + (f" and {len(chunks) - 10} more" if len(chunks) > 10 else "")
+
+
+def _repair(path: Path, run: MonteCarloRun) -> None:
+    """Verify a store to be resumed (held by this process) and repair what can be: rebuild
+    lost array metadata, rewrite the coordinates, unmark the damaged chunks (to be
+    recomputed); warn of each.
+
+    **Raises:** ``ValueError`` for damage beyond repair (the root metadata, the skeleton's
+    record, array metadata this Zarr does not rebuild byte for byte).
+    """
+    try:
+        damage = _store.verify(path)
+    except ValueError as err:
+        raise ValueError(f"store {path}: {err}: damaged beyond repair; {_START_OVER}") from None
+    variables, coords = _store_variables(run)
+    if damage.metadata:
+        failed = _store.rebuild_metadata(
+            path, list(damage.metadata), variables, run.settings.chunk_size
+        )
+        if failed:
             raise ValueError(
-                f"{path}: holds a run of a different configuration (or chunk size); "
-                "use another --out, or --overwrite to start afresh"
+                f"store {path}: {path / failed[0]} is damaged ({damage.metadata[failed[0]]}) "
+                f"and cannot be rebuilt by this version of Zarr: damaged beyond repair; "
+                f"{_START_OVER}"
             )
-        return attrs
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"output folder not found: {path.parent} (for {path})")
-    return None
+        listed = ", ".join(f"{f} ({p})" for f, p in damage.metadata.items())
+        warnings.warn(f"store {path}: rebuilt damaged metadata {listed}", stacklevel=3)
+    if damage.initial:
+        coords["sample"] = np.arange(run.settings.samples)
+        _store.rewrite_initial(path, {n: coords[n] for n in damage.initial})
+        listed = ", ".join(f"{n} ({p})" for n, p in damage.initial.items())
+        warnings.warn(f"store {path}: rewrote damaged coordinates {listed}", stacklevel=3)
+    if damage.chunks:
+        reasons = sorted(
+            {
+                f"{name}: {problem.split(' c/')[0]}"
+                for found in damage.chunks.values()
+                for name, problem in found
+            }
+        )
+        _store.unmark(path, damage.chunks)
+        warnings.warn(
+            f"store {path}: chunks {_chunk_list(damage.chunks)} damaged ({'; '.join(reasons)}); "
+            "recomputing them",
+            stacklevel=3,
+        )
 
 
-def _create_store(path: Path, run: MonteCarloRun, config_toml: str, plan: StepPlan) -> None:
+def _create_store(
+    path: Path, run: MonteCarloRun, config_toml: str, plan: StepPlan, lock: _store.WriterLock
+) -> None:
     variables, coords = _store_variables(run)
     attrs = {
         "title": "flexsat Monte Carlo results",
@@ -573,13 +649,13 @@ def _create_store(path: Path, run: MonteCarloRun, config_toml: str, plan: StepPl
         **plan.as_attrs(),
     }
     coords["sample"] = np.arange(run.settings.samples)
-    _store.create_store(path, variables, attrs, run.settings.chunk_size, initial=coords)
+    _store.create_store(path, variables, attrs, run.settings.chunk_size, initial=coords, lock=lock)
 
 
 def _save(path: Path, run: MonteCarloRun, chunk: int, data: dict) -> None:
     start, stop = run.chunk_range(chunk)
     _store.write_chunk(path, start, stop, data)
-    _store.mark_done(path, chunk)
+    _store.mark_done(path, chunk, data)
 
 
 def _dask_task(config_toml: str, chunk: int, plan: StepPlan):
@@ -688,10 +764,9 @@ def monte_carlo(
             "first"
         )
     path = Path(store)
-    attrs = _check_store(path, config_toml, overwrite)
     from tqdm.auto import tqdm
 
-    def execute(cl) -> None:
+    def execute(cl, attrs, lock) -> None:
         plan = None if attrs is None else StepPlan.from_attrs(attrs)
         if plan is None:
             if progress and _step_mode(run) == "fixed":
@@ -710,7 +785,7 @@ def monte_carlo(
                     f"{100 * plan.probe_tip_difference:.2g}% of the tip deflection)"
                 )
         if attrs is None:
-            _create_store(path, run, config_toml, plan)
+            _create_store(path, run, config_toml, plan, lock)
         done = _store.done_chunks(path)
         todo = [c for c in range(run.n_chunks) if c not in done]
         already = sum(run.chunk_range(c)[1] - run.chunk_range(c)[0] for c in done)
@@ -738,44 +813,111 @@ def monte_carlo(
         finally:
             bar.close()
 
-    if local:
-        execute(None)
-    elif client is not None:
-        execute(client)
-    elif scheduler is not None:
-        from distributed import Client
+    # One writer at a time, for the whole run; the Dask paths write from this process too
+    # (workers only compute), so this lock covers them.
+    with _store.WriterLock(path) as lock:
+        attrs = _check_store(path, config_toml, overwrite, lock)
+        if attrs is not None:
+            _repair(path, run)
+        if local:
+            execute(None, attrs, lock)
+        elif client is not None:
+            execute(client, attrs, lock)
+        elif scheduler is not None:
+            from distributed import Client
 
-        with Client(scheduler) as cl:
-            execute(cl)
-    else:
-        from distributed import Client, LocalCluster
+            with Client(scheduler) as cl:
+                execute(cl, attrs, lock)
+        else:
+            from distributed import Client, LocalCluster
 
-        with (
-            LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True) as cluster,
-            Client(cluster) as cl,
-        ):
-            execute(cl)
+            with (
+                LocalCluster(
+                    n_workers=int(workers), threads_per_worker=1, processes=True
+                ) as cluster,
+                Client(cluster) as cl,
+            ):
+                execute(cl, attrs, lock)
     return open_monte_carlo(path)
 
 
+def _verified(path: Path, attrs: dict) -> None:
+    """Raise one ``ValueError`` for the first damage ``_store.verify`` finds in a store to be
+    read, or for a chunk not yet done whose files cannot be decoded."""
+    again = f"run `flexsat montecarlo CONFIG --out {path}` again to repair it"
+    if attrs.get("format") in _store.OLD_FORMATS:
+        warnings.warn(
+            f"store {path}: written by an older flexsat (format {attrs['format']}, without "
+            "checksums); read without verification",
+            stacklevel=3,
+        )
+        return
+    if attrs.get("format") != _store.FORMAT:
+        raise ValueError(f"store {path}: unknown store format {attrs.get('format')!r}")
+    try:
+        damage = _store.verify(path)
+    except ValueError as err:
+        raise ValueError(f"store {path}: {err}: damaged beyond repair; {_START_OVER}") from None
+    for file, problem in damage.metadata.items():
+        raise ValueError(f"store {path}: {path / file} is damaged ({problem}); {again}")
+    for name, problem in damage.initial.items():
+        raise ValueError(f"store {path}: coordinate {name} is damaged ({problem}); {again}")
+    if damage.chunks:
+        chunk, ((name, problem), *_) = min(damage.chunks.items())
+        more = sorted(damage.chunks)[1:]
+        also = f" (chunks {_chunk_list(more)} too)" if more else ""
+        raise ValueError(
+            f"store {path}: chunk {chunk} of {name} is damaged ({problem}){also}; {again}"
+        )
+    record = _store.read_skeleton(path)
+    names = [f.rsplit("/", 1)[0] for f in record["metadata"] if f != "zarr.json"]
+    names = [n for n in names if n not in record["initial"]]
+    for chunk, name, error in _store.undone_problems(path, int(attrs["n_chunks"]), names):
+        raise ValueError(
+            f"store {path}: chunk {chunk} of {name} (not yet done: a run stopped while writing "
+            f"it) cannot be read ({error}); run `flexsat montecarlo CONFIG --out {path}` again "
+            "to complete it"
+        )
+
+
 def open_monte_carlo(store: str | Path):
-    """A Monte Carlo store as an ``xarray.Dataset`` (dims ``sample`` and ``time``, lazy).
+    """A Monte Carlo store as an ``xarray.Dataset`` (dims ``sample`` and ``time``, lazy),
+    verified first: every file of the done chunks matches the size and hash its done-marker
+    recorded (``flexsat._store``).
 
     The attribute ``complete`` says whether every chunk was marked done; ``chunks_done`` counts
     them.
 
-    **Raises:** ``FileNotFoundError`` if there is no store; ``ValueError`` if it is not one.
+    **Raises:** ``FileNotFoundError`` if there is no store; ``ValueError`` (one line, naming the
+    store) if it is not one, or is damaged (naming the chunk and array, or the file), or cannot
+    be read.
     """
     path = Path(store)
     if not path.exists():
         raise FileNotFoundError(f"Monte Carlo store not found: {path}")
     if not _store.is_store(path):
         raise ValueError(f"{path}: not a flexsat Monte Carlo store")
-    ds = _store.open_dataset(path)
-    n_done = len(_store.done_chunks(path))
+    try:
+        attrs = _store.read_attrs(path)
+    except ValueError as err:
+        raise ValueError(f"store {path}: {err}: damaged beyond repair; {_START_OVER}") from None
+    try:
+        _verified(path, attrs)
+        ds = _store.open_dataset(path)
+        n_done = len(_store.done_chunks(path))
+    except ValueError as err:
+        if str(err).startswith(f"store {path}: "):
+            raise
+        raise ValueError(f"store {path}: cannot be read ({_one_line(err)})") from None
+    except Exception as err:  # noqa: BLE001  (zarr, numcodecs, xarray: any error is one line)
+        raise ValueError(f"store {path}: cannot be read ({_one_line(err)})") from None
     ds.attrs["chunks_done"] = n_done
     ds.attrs["complete"] = int(n_done == int(ds.attrs["n_chunks"]))
     return ds
+
+
+def _one_line(err: BaseException) -> str:
+    return f"{type(err).__name__}: {' '.join(str(err).split())}"
 
 
 __all__ = [
