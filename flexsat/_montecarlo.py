@@ -25,8 +25,11 @@ program, so only the summaries and the coarse series leave it.
 
 Chunks are pure functions of (configuration, chunk index): they run in this process, on a local
 process pool (``workers=K``, a Dask ``LocalCluster``) or on a Dask cluster (``scheduler=ADDRESS``);
-results are written by the caller into the store (``flexsat._store``) chunk by chunk, and a run
-started again on the same store skips the chunks already marked done.
+results are written by the caller into the store (``flexsat._store``) chunk by chunk, under the
+store's lock (one writer at a time). A run started again on the same store verifies it (each
+done chunk's files against the sizes and hashes its marker recorded), recomputes the damaged
+chunks and skips the intact ones; ``open_monte_carlo`` (``flexsat report``) refuses a damaged
+store in one line rather than read fill values or codec errors.
 """
 
 from __future__ import annotations
@@ -741,8 +744,10 @@ def monte_carlo(
     **Arguments:**
 
     - `config`: a ``flexsat.config.Config`` with a ``[montecarlo]`` table, or its TOML text.
-    - `store`: the store's directory (created; if it holds this same run, the run resumes and
-      only the chunks not yet marked done are computed).
+    - `store`: the store's directory (created; if it holds this same run, the run resumes: the
+      store is verified first, a damaged chunk is recomputed and lost array metadata rebuilt,
+      with a warning, and only the chunks not yet marked done are computed). The run holds
+      the store's lock throughout: a second run on the same store fails at once.
     - `scheduler`: address of a Dask distributed scheduler (``tcp://host:8786``), or
     - `client`: a ``distributed.Client`` to use, or
     - `workers`: run on a local pool of this many worker processes (a Dask ``LocalCluster``);
@@ -752,8 +757,10 @@ def monte_carlo(
 
     **Returns:** the store as an ``xarray.Dataset`` (``open_monte_carlo``).
 
-    **Raises:** ``ValueError`` for an invalid configuration, a store of another run, or 32-bit
-    JAX in this process (in-process runs need ``jax.config.update("jax_enable_x64", True)``).
+    **Raises:** ``ValueError`` for an invalid configuration, a store of another run (or of an
+    older format), a store in use by another process, a store damaged beyond repair (its root
+    metadata), or 32-bit JAX in this process (in-process runs need
+    ``jax.config.update("jax_enable_x64", True)``).
     """
     config_toml = config if isinstance(config, str) else config.to_toml()
     run = prepare(config_toml)
@@ -858,9 +865,11 @@ def _verified(path: Path, attrs: dict) -> None:
         damage = _store.verify(path)
     except ValueError as err:
         raise ValueError(f"store {path}: {err}: damaged beyond repair; {_START_OVER}") from None
-    for file, problem in damage.metadata.items():
+    if damage.metadata:
+        file, problem = next(iter(damage.metadata.items()))
         raise ValueError(f"store {path}: {path / file} is damaged ({problem}); {again}")
-    for name, problem in damage.initial.items():
+    if damage.initial:
+        name, problem = next(iter(damage.initial.items()))
         raise ValueError(f"store {path}: coordinate {name} is damaged ({problem}); {again}")
     if damage.chunks:
         chunk, ((name, problem), *_) = min(damage.chunks.items())
@@ -872,11 +881,18 @@ def _verified(path: Path, attrs: dict) -> None:
     record = _store.read_skeleton(path)
     names = [f.rsplit("/", 1)[0] for f in record["metadata"] if f != "zarr.json"]
     names = [n for n in names if n not in record["initial"]]
-    for chunk, name, error in _store.undone_problems(path, int(attrs["n_chunks"]), names):
+    unreadable = _store.undone_problems(path, int(attrs["n_chunks"]), names)
+    if unreadable:
+        chunk, name, error = unreadable[0]
+        holder = _store.writer(path)
+        if holder:
+            why, fix = f"a run ({holder}) is writing it", "wait for that run, then report"
+        else:
+            why = "a run stopped while writing it"
+            fix = f"run `flexsat montecarlo CONFIG --out {path}` again to complete it"
         raise ValueError(
-            f"store {path}: chunk {chunk} of {name} (not yet done: a run stopped while writing "
-            f"it) cannot be read ({error}); run `flexsat montecarlo CONFIG --out {path}` again "
-            "to complete it"
+            f"store {path}: chunk {chunk} of {name} (not yet done: {why}) cannot be read "
+            f"({error}); {fix}"
         )
 
 

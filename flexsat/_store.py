@@ -486,6 +486,22 @@ class WriterLock:
         self.release()
 
 
+def writer(path: Path) -> str | None:
+    """Who writes the store now ("pid P on host H since T"; None: nobody). It probes the lock
+    for an instant, so it is for explaining a problem found, not for polling."""
+    try:
+        fd = os.open(Path(path) / PROGRESS / LOCK, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return _holder(fd)
+    finally:
+        os.close(fd)  # releases the shared lock, if taken
+    return None
+
+
 def empty_like_fill(dtype) -> object:
     dtype = np.dtype(dtype) if dtype is not str else dtype
     if dtype is str:
@@ -515,4 +531,5 @@ __all__ = [
     "unmark",
     "verify",
     "write_chunk",
+    "writer",
 ]

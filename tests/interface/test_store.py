@@ -168,8 +168,16 @@ def test_unreadable_chunk_not_yet_done_is_named_and_completed_by_resuming(finish
     path = _copy(finished, tmp_path)
     os.remove(path / "_progress" / "chunk_000001")
     _truncate(path / "rms_pointing_error" / "c" / "1")
-    with pytest.raises(ValueError, match=r"chunk 1 of rms_pointing_error \(not yet done"):
+    with pytest.raises(ValueError, match=r"chunk 1 of rms_pointing_error \(not yet done: a run st"):
         fs.open_monte_carlo(path)
+    # While a run holds the store, the same file is one it may be writing now.
+    proc = _holder(path, "store")
+    try:
+        with pytest.raises(ValueError, match=rf"a run \(pid {proc.pid} on host .*\) is writing it"):
+            fs.open_monte_carlo(path)
+    finally:
+        proc.kill()
+        proc.wait()
     _assert_same(fs.monte_carlo(TOML, path).load(), finished[1])
 
 
@@ -257,7 +265,8 @@ def test_a_second_writer_fails_at_once_with_the_holder_named(finished, tmp_path,
     proc = _holder(path, which)
     try:
         host = socket.gethostname()
-        expected = rf"^store {re.escape(str(path))} is in use by pid {proc.pid} on host {host} since 20\d\d-"
+        store = re.escape(str(path))
+        expected = rf"^store {store} is in use by pid {proc.pid} on host {host} since 20\d\d-"
         start = time.monotonic()
         with pytest.raises(ValueError, match=expected + r".*; wait for it or stop it$"):
             fs.monte_carlo(TOML, path)
