@@ -42,11 +42,12 @@ import os
 import shutil
 import socket
 import tempfile
-import threading
 import warnings
 from pathlib import Path
 
 import numpy as np
+
+from ._files import register_temporary, release_temporary, write_text
 
 PROGRESS = "_progress"
 SKELETON = "skeleton"
@@ -74,14 +75,8 @@ def _digest(file: Path) -> dict | None:
 
 
 def _write_json(file: Path, obj) -> None:
-    """Write `obj` as JSON to `file` atomically: a temporary file in the same folder, flushed and
-    fsynced, then renamed over `file`."""
-    tmp = file.with_name(f".{file.name}.{os.getpid()}.{threading.get_ident()}.tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(obj, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, file)
+    """Write `obj` as JSON to `file` atomically (``flexsat._files``)."""
+    write_text(file, json.dumps(obj))
 
 
 def _chunk_keys(arr, chunk: int | None) -> list[str]:
@@ -160,6 +155,7 @@ def create_store(
     """
     path = Path(path)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    register_temporary(tmp)  # removed by an interrupted command line on its way out
     try:
         root = tmp / "store.zarr"
         group = _build_arrays(root, variables, chunk_size)
@@ -180,6 +176,7 @@ def create_store(
             lock.release_creation()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+        release_temporary(tmp)
 
 
 def open_group(path: Path, mode: str = "r"):

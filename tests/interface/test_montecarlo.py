@@ -111,20 +111,26 @@ def test_failed_samples_are_recorded_and_the_run_goes_on(inprocess):
     result, failure = ds["result"].values, ds["failure"].values
     names = {int(k): v for k, v in ds["result"].attrs["codes"].items()}
     # The drawn values decide: negative tip masses are invalid, large initial deflections leave
-    # the small-deformation model (event), one sample exhausts max_steps.
+    # the small-deformation model (event); every valid sample whose mass matrix is not positive
+    # definite at the start (the eigenvalues of M(q0), an independent test of the model-range
+    # event) stops at once.
     tip = ds["booms.tip_mass"].values
     np.testing.assert_array_equal(result == 100, tip < 0)
-    assert {names[c] for c in result[result != 0]} >= {
-        "invalid_parameters",
-        "event_occurred",
-        "max_steps_reached",
-    }
+    assert {names[c] for c in result[result != 0]} >= {"invalid_parameters", "event_occurred"}
+    cfg, outside = _cfg(), 0
+    for i in np.flatnonzero(tip >= 0):
+        sat = eqx.tree_at(lambda s: s.booms.tip_mass, cfg.satellite, jnp.asarray(tip[i]))
+        q0 = jnp.asarray(ds["attitude.modal_q"].values[i])
+        if np.linalg.eigvalsh(np.asarray(fs.mass_matrix(fs.coefficients(sat), q0)))[0] <= 0:
+            assert names[int(result[i])] == "event_occurred"
+            assert failure[i].endswith("(stopped before the first save)"), failure[i]
+            outside += 1
+    assert outside >= 1  # the study draws such a start
     for code, text in zip(result, failure):
         assert (text == "") == (code == 0)
         if code:
             assert text.startswith(names[code] + ":")
     assert "booms.tip_mass" in failure[np.argmax(tip < 0)]
-    assert "max_steps" in failure[np.argmax(result == 1)]
     assert (result == 0).sum() >= N // 2
     ok = result == 0
     assert np.isfinite(ds["max_pointing_error"].values[ok]).all()

@@ -1,0 +1,175 @@
+"""What ``simulate`` refuses or reports before and during a run: a start outside the model's
+range, a step budget that cannot be met, an unstable equilibrium, Ctrl-C inside XLA.
+
+Each is checked against an independent fact: the eigenvalues of M(q) for the model's range, the
+linearised modes for stability, a stopwatch and the step counter for the budget and the signal.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import tomllib
+import warnings
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import flexsat as fs
+from flexsat import config
+from flexsat._numerics._simulate import _leading_minors, _model_margin
+from flexsat._physics._dynamics import schur_complement
+
+
+def _cfg(**tables):
+    raw = tomllib.loads(config.DEFAULT_TOML)
+    for table, values in tables.items():
+        raw.setdefault(table, {}).update(values)
+    return config.parse_config(raw)
+
+
+def _q(first: float, n_coordinates: int) -> list[float]:
+    return [first] + [0.0] * (n_coordinates - 1)
+
+
+def test_the_model_margin_has_the_sign_of_the_smallest_eigenvalue_of_m():
+    # Sylvester's criterion on the Schur complement against the eigenvalues of M(q) itself.
+    cfg = _cfg()
+    coeffs = fs.coefficients(cfg.satellite)
+    big_n = coeffs.n_coordinates
+    minors0 = _leading_minors(schur_complement(coeffs, jnp.zeros(big_n)))
+    rng = np.random.default_rng(3)
+    signs = set()
+    for scale in (0.01, 0.1, 0.3, 1.0, 3.0):
+        for _ in range(10):
+            q = jnp.asarray(rng.normal(0.0, scale, big_n))
+            margin = float(_model_margin(coeffs, q, minors0))
+            eig_min = np.linalg.eigvalsh(np.asarray(fs.mass_matrix(coeffs, q)))[0]
+            assert (margin > 0) == (eig_min > 0), (scale, margin, eig_min)
+            signs.add(eig_min > 0)
+    assert signs == {True, False}  # both sides were sampled
+
+
+def test_a_start_the_determinant_test_missed_is_refused_before_compiling():
+    # At q1 = 5 m the Schur determinant is positive (two negative eigenvalues): the old test
+    # let the run take 500,000 steps. Now the start is refused at once, naming the field.
+    cfg = _cfg(attitude={"modal_q": _q(5.0, 4 * 2)})
+    coeffs = fs.coefficients(cfg.satellite)
+    q = jnp.asarray(cfg.initial.q)
+    s = np.asarray(schur_complement(coeffs, q))
+    s0 = np.asarray(schur_complement(coeffs, jnp.zeros_like(q)))
+    assert np.linalg.det(s) / np.linalg.det(s0) > 1.0  # the determinant alone says "fine"
+    assert np.linalg.eigvalsh(np.asarray(fs.mass_matrix(coeffs, q)))[0] < 0
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"^attitude\.modal_q = \[5\..*outside the range"):
+        fs.simulate(cfg.satellite, cfg.orbit, cfg.initial)
+    assert time.perf_counter() - start < 5.0  # refused before any compilation
+
+
+def test_a_start_inside_the_range_runs():
+    cfg = _cfg(attitude={"modal_q": _q(0.5, 4 * 2)})
+    traj = fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=0.02, saves=3)
+    assert np.isfinite(traj.pitch).all()
+
+
+def test_an_explicit_solver_that_cannot_finish_is_refused_before_compiling():
+    # n = 4 on Dopri8: its stability bounds the step to ~6 / omega_max; measured, the adaptive
+    # run takes ~12,400 steps per orbit, so 2,000 cannot do.
+    cfg = _cfg(booms={"modes": 4})
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"^simulation\.max_steps = 2000: solver 'dopri8'"):
+        fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, solver="dopri8", max_steps=2000)
+    assert time.perf_counter() - start < 5.0
+    # The bound is a lower bound: the real count exceeds it (0.1 orbit, Dopri8, n = 4).
+    steps = fs.simulate(
+        cfg.satellite, cfg.orbit, cfg.initial, orbits=0.1, saves=3, solver="dopri8", rtol=1e-6
+    ).num_steps
+    coeffs = fs.coefficients(cfg.satellite)
+    omega = np.sqrt(np.max(np.linalg.eigvals(np.asarray(coeffs.a_inv @ coeffs.k)).real))
+    assert steps > 0.1 * float(cfg.orbit.period) * omega / 6.0
+
+
+def test_a_run_that_cannot_finish_within_max_steps_stops_early():
+    # 100 orbits take ~37,500 steps; with a budget of 10,000 the run is stopped by the
+    # projection after ~5% of the budget used, long before max_steps would be reached.
+    cfg = _cfg()
+    with pytest.raises(fs.IntegrationError, match="cannot finish within simulation.max_steps") as e:
+        fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=100, saves=11, max_steps=10_000)
+    steps = int(str(e.value).split("max_steps = 10000: ")[1].split(" steps")[0])
+    assert 2000 <= steps < 5000
+
+
+def test_a_run_that_fits_its_budget_is_not_stopped():
+    # 8 orbits need ~3,000 steps: a budget of 3,600 is tight but enough.
+    cfg = _cfg()
+    traj = fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=8, saves=11, max_steps=3600)
+    assert traj.num_steps <= 3600
+
+
+@pytest.mark.parametrize("orientation", ["along_track", "radial"])
+def test_an_unstable_equilibrium_is_a_warning_as_the_modes_say(orientation):
+    cfg = _cfg(attitude={"orientation": orientation})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=0.01, saves=3)
+        stable = fs.modes(cfg.satellite, cfg.orbit, orientation).stable
+    unstable_warned = any("unstable equilibrium" in str(w.message) for w in caught)
+    assert unstable_warned == (not stable)
+    assert stable == (orientation == "along_track")
+
+
+def test_the_rigid_conditions_agree_with_the_modes_over_hub_inertias():
+    # The closed-form check against the linearised flexible model, across the k1-k3 plane.
+    from flexsat._numerics._simulate import _warn_if_unstable
+
+    agree, outcomes = [], set()
+    for inertia in ([1200.0, 1000.0, 400.0], [400.0, 1000.0, 900.0], [900.0, 500.0, 800.0]):
+        cfg = _cfg(hub={"inertia": inertia})
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            _warn_if_unstable(fs.coefficients(cfg.satellite), cfg.orbit, cfg.initial, None)
+            stable = fs.modes(cfg.satellite, cfg.orbit, "along_track").stable
+        agree.append((bool(caught) and "unstable" in str(caught[0].message)) == (not stable))
+        outcomes.add(stable)
+    assert all(agree) and outcomes == {True, False}
+
+
+_INTERRUPTED = textwrap.dedent(
+    """
+    import time
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import flexsat as fs
+    from flexsat import config
+    cfg = config.load_config(None)
+    fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=1, saves=11)  # compiles
+    print("ready", flush=True)
+    start = time.perf_counter()
+    try:
+        fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=1000, saves=11)
+        print("finished", time.perf_counter() - start, flush=True)
+    except KeyboardInterrupt:
+        print("interrupted", time.perf_counter() - start, flush=True)
+    """
+)
+
+
+def test_ctrl_c_inside_the_integration_stops_it_within_a_second():
+    # 1000 orbits take ~15 s; Ctrl-C after 1-2 s must end simulate at once with
+    # KeyboardInterrupt (Python's handlers do not run while XLA integrates: the host monitor).
+    proc = subprocess.Popen(  # noqa: S603
+        [sys.executable, "-c", _INTERRUPTED], stdout=subprocess.PIPE, text=True
+    )
+    assert proc.stdout.readline().strip() == "ready"
+    time.sleep(1.5)
+    sent = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    line = proc.stdout.readline().split()
+    latency = time.perf_counter() - sent
+    proc.wait(timeout=60)
+    assert line[0] == "interrupted", line
+    assert latency < 1.0, latency
