@@ -32,6 +32,7 @@ from ._physics._attitude import ORIENTATIONS as ORIENTATIONS
 from ._physics._attitude import angles_from_dcm as angles_from_dcm
 from ._physics._attitude import dcm_from_angles as dcm_from_angles
 from ._physics._attitude import dcm_from_quat as dcm_from_quat
+from ._physics._checks import PrecisionError as PrecisionError
 from ._physics._coefficients import Coefficients as Coefficients
 from ._physics._coefficients import ModalIntegrals as ModalIntegrals
 from ._physics._coefficients import cantilever_frequencies as cantilever_frequencies

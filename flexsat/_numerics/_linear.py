@@ -37,6 +37,7 @@ from .._physics._attitude import (
     quat_from_dcm,
     quat_multiply,
 )
+from .._physics._checks import require_x64
 from .._physics._coefficients import Coefficients, coefficients
 from .._physics._dynamics import (
     Params,
@@ -93,6 +94,7 @@ class Equilibrium(eqx.Module):
 
 def equilibrium(sat: Satellite, orbit: Orbit, orientation: str = "along_track", coeffs=None):
     """Solve for the relative equilibrium (differentiable, implicit derivatives)."""
+    require_x64("equilibrium")
     coeffs = coefficients(sat) if coeffs is None else coeffs
     n_rate = circular_orbit(orbit).mean_motion
     quat_nom = jnp.asarray(quat_from_dcm(nominal_dcm(orientation)))
@@ -133,6 +135,7 @@ def state_matrix(
 
     **Returns:** `(A (6 + 2N + M, 6 + 2N + M), Equilibrium)`.
     """
+    require_x64("state_matrix")
     coeffs = coefficients(sat)
     circ = circular_orbit(orbit)
     eq = equilibrium(sat, circ, orientation, coeffs)
@@ -173,6 +176,7 @@ def linearize(
 
     Jit-compiled; differentiable in every parameter of ``sat`` and ``orbit``.
     """
+    require_x64("linearize")
     return _state_matrix_jit(sat, orbit, orientation, torque_law, tuple(loads))
 
 
@@ -253,6 +257,7 @@ def modes(
     Warns (``UserWarning``) if the orbit is elliptic (the circular orbit of the same semi-major
     axis is analysed) or if the equilibrium is unstable.
     """
+    require_x64("modes")
     nominal_dcm(orientation)
     if float(orbit.eccentricity) > 0:
         warnings.warn(

@@ -1,8 +1,14 @@
-"""Validation helpers shared by the model classes: float conversion and one-line range checks.
+"""Validation helpers shared by the model classes and the entry points: float conversion,
+one-line range checks, and the 64-bit precision guard.
 
 Range checks run only on concrete values (under a JAX transformation there is nothing to
 check) and raise a one-line ``ValueError`` that names the field with its TOML name and its
 allowed range (``booms.length = -1.0: must be finite and > 0``).
+
+``require_x64`` is called first by every public entry point that computes (``simulate``,
+``modes``, ``fit``, ...): flexsat's tolerances (``rtol = 1e-8``) and its linear algebra need
+float64, and JAX computes in float32 unless ``jax_enable_x64`` is on. The library never turns
+it on itself (a global switch that changes every other array of the process); it says how.
 """
 
 from __future__ import annotations
@@ -52,6 +58,35 @@ def check_range(name, value, *, gt=None, ge=None, lt=None, le=None, finite=True)
         bad |= ~(v <= le)
         parts.append(f"<= {le:g}")
     if np.any(bad):
-        shown = v.tolist()
-        allowed = " and ".join(parts) if parts else "finite"
-        raise ValueError(f"{name} = {shown}: must be finite and {allowed}")
+        if finite:
+            parts.insert(0, "finite")
+        raise ValueError(f"{name} = {v.tolist()}: must be {' and '.join(parts)}")
+
+
+X64_LINE = 'jax.config.update("jax_enable_x64", True)'
+
+
+class PrecisionError(ValueError):
+    """JAX computes in float32 (``jax_enable_x64`` is off) where flexsat needs float64.
+
+    A ``ValueError``: to a caller it is bad input like any other (the CLI exits with code 2).
+    """
+
+
+def require_x64(entry_point: str) -> None:
+    """Raise ``PrecisionError`` unless 64-bit JAX is on (``jax_enable_x64``).
+
+    Only reads the flag (also under ``jit``, ``vmap`` and ``grad``, where it runs at trace
+    time), and never changes it: turning it on belongs to the application, before it builds any
+    array.
+
+    **Arguments:** `entry_point`, the public name for the message (``"simulate"``).
+
+    **Raises:** ``PrecisionError`` (a ``ValueError``) naming the entry point and the line that
+    enables 64-bit JAX.
+    """
+    if not jax.config.jax_enable_x64:
+        raise PrecisionError(
+            f"flexsat.{entry_point} needs 64-bit JAX (float32 cannot meet its tolerances): "
+            f"call {X64_LINE} at the start of the program, before creating any array"
+        )

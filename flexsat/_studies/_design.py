@@ -44,6 +44,7 @@ from .._numerics._parameters import (
 )
 from .._numerics._settings import SolverSettings, resolve_settings
 from .._numerics._simulate import solve
+from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
 from .._physics._observables import observables
 from ._optim import optimizer_by_name, optimizer_step
@@ -136,6 +137,7 @@ def design_problem(
     **Raises:** ``ValueError`` for an unknown objective or variable, or a non-positive budget,
     ratio or run length.
     """
+    require_x64("design_problem")
     model = model_tuple(sat, orbit, ic)
     if objective not in OBJECTIVES:
         raise ValueError(
@@ -258,6 +260,7 @@ def design(
     **Returns:** a ``DesignResult`` (``converged = False`` with a message if the tolerances were
     not met; the last feasible-most point is returned).
     """
+    require_x64("design")
     x0 = np.asarray(get_vector(problem.base, problem.params))
     transform = make_transform(problem.params, x0, bounds)
     opt = optimizer_by_name(optimizer, float(learning_rate))
@@ -346,6 +349,7 @@ def design(
 
 def evaluate(problem: DesignProblem, x) -> tuple[float, np.ndarray]:
     """(objective, constraints) at a design vector x (SI): for grid scans and checks."""
+    require_x64("evaluate_design")
     f, g = _evaluate(problem, jnp.asarray(x, float))
     return float(f), np.asarray(g)
 

@@ -48,6 +48,7 @@ from .._numerics._parameters import (
 )
 from .._numerics._settings import SolverSettings
 from .._numerics._simulate import solve
+from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
 from .._physics._observables import OBSERVABLES, observables
 from ._optim import optimizer_by_name, optimizer_step
@@ -255,6 +256,7 @@ def misfit(
     `settings` (default ``FIT_SETTINGS``) and `rtol`, `atol`, `solver`, `max_steps` overriding
     it: the solver.
     """
+    require_x64("misfit")
     settings = (FIT_SETTINGS if settings is None else settings).replace(
         rtol=rtol, atol=atol, solver=solver, max_steps=max_steps
     )
@@ -394,6 +396,7 @@ def fit(
     **Raises:** ``ValueError`` (one line) for unknown or absent parameters, bad bounds, bad
     stages, data with no usable variable or non-increasing times.
     """
+    require_x64("fit")
     model = model_tuple(sat, orbit, ic)
     prm: list[Parameter] = parse_parameters(params, model)
     if isinstance(data, Observations):

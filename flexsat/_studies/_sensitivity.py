@@ -38,6 +38,7 @@ from .._numerics._parameters import (
 from .._numerics._settings import SolverSettings, resolve_settings
 from .._numerics._simulate import solve
 from .._physics._attitude import quat_conjugate, quat_multiply
+from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
 from .._physics._dynamics import NoTorque, Params, vector_field
 from .._physics._observables import pointing_angles
@@ -70,6 +71,7 @@ def smooth_state_matrix(sat, orbit, orientation: str = "along_track"):
 def natural_frequencies(sat, orbit, orientation: str = "along_track"):
     """The 3 + 4n natural frequencies |lambda| (rad/s), ascending, of the oscillatory modes
     (one per conjugate pair; differentiable for distinct eigenvalues)."""
+    require_x64("natural_frequencies")
     amat, _ = smooth_state_matrix(sat, orbit, orientation)
     lam = jnp.linalg.eigvals(amat)
     n_dof = 3 + 4 * sat.n_modes
@@ -84,6 +86,7 @@ def rms_pointing(
 ):
     """sqrt(mean over ts of pitch^2 + yaw^2 + roll^2) (rad) of a run saved at ``ts``
     (`settings`, `rtol`, `atol`, `solver`: the solver, as in ``solve``)."""
+    require_x64("rms_pointing")
     ys, result, _ = solve(
         sat, orbit, ic, ts, settings=settings, rtol=rtol, atol=atol, solver=solver, adjoint=adjoint
     )
@@ -180,6 +183,7 @@ def sensitivity(
 
     **Raises:** ``ValueError`` for unknown outputs or parameters.
     """
+    require_x64("sensitivity")
     model = model_tuple(sat, orbit, ic)
     if isinstance(outputs, str):
         outputs = [s.strip() for s in outputs.split(",") if s.strip()]

@@ -47,6 +47,7 @@ import numpy as np
 
 from .._numerics._linear import state_matrix
 from .._numerics._parameters import parse_parameters, set_vector
+from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
 from .._physics._control import BiasWheel, RateDamping, check_linearisable, component_laws
 from .._physics._dynamics import SumTorque, torque_law_or_none
@@ -234,6 +235,7 @@ def stability_map(
 
     **Raises:** ``ValueError`` for unknown or unsuitable parameter names.
     """
+    require_x64("stability_map")
     law = torque_law_or_none(torque_law)
     names = tuple(grid)
     _check_names(names, sat, orbit, law)
