@@ -10,6 +10,7 @@ with a file's tables after checking table and key names and these kinds; wrong T
 
 from __future__ import annotations
 
+import math
 import tomllib
 from typing import Any
 
@@ -211,12 +212,39 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _finite(name: str, v, out):
+    """`out` if every number in it is finite, else ValueError naming the field: TOML spells
+    ``nan`` and ``inf`` literally, and no model value may be either (a NaN initial condition
+    would otherwise surface only after compilation, as a failed integration naming nothing)."""
+    if not all(math.isfinite(x) for x in _numbers(out)):
+        raise ValueError(f"{name} = {v!r}: must be finite")
+    return out
+
+
+def _numbers(out):
+    """The numbers of a canonical value (a float, a list, rows, a table of pairs), flattened."""
+    if isinstance(out, dict):
+        out = list(out.values())
+    if isinstance(out, list):
+        for x in out:
+            yield from _numbers(x)
+    else:
+        yield out
+
+
 def _normalise(name: str, kind: str, v):
     """The TOML value in canonical form (floats for numbers), or ValueError naming the field.
 
     Wrong TOML types are ``ValueError`` too (not ``TypeError``): to the user they are bad input
-    like any other, and the CLI reports them as such.
+    like any other, and the CLI reports them as such. Numbers must be finite.
     """
+    out = _canonical(name, kind, v)
+    if kind in ("number", "vector", "number_or_vector", "matrix", "bounds"):
+        return _finite(name, v, out)
+    return out
+
+
+def _canonical(name: str, kind: str, v):
     if kind == "number":
         if not _is_number(v):
             raise ValueError(f"{name} = {v!r}: must be a number")

@@ -168,12 +168,15 @@ def parse_config(data: dict) -> Config:
 def load_config(path: str | Path | None = None) -> Config:
     """Read a TOML configuration file (``None``: the built-in default, ``DEFAULT_TOML``).
 
-    **Raises:** ``FileNotFoundError`` if the file does not exist; ``ValueError`` (one line) for
-    invalid TOML or invalid values.
+    **Raises:** ``FileNotFoundError`` if the file does not exist, ``IsADirectoryError`` if the
+    path is a directory (both ``OSError``); ``ValueError`` (one line) for invalid TOML or invalid
+    values (non-finite numbers included).
     """
     if path is None:
         return parse_config(tomllib.loads(DEFAULT_TOML))
     path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path}: is a directory, not a TOML file")
     if not path.is_file():
         raise FileNotFoundError(f"config file not found: {path}")
     try:

@@ -8,6 +8,7 @@ import pytest
 from helpers import default_like, tree_allclose
 
 import flexsat as fs
+from flexsat._physics._checks import check_range
 from flexsat.config import DEFAULT_TOML, Config, config_from_models, load_config, parse_config
 
 
@@ -89,6 +90,35 @@ BAD = {
     "unknown key": (_with("booms", lenght=15.0), ["booms.lenght", "length, mass, tip_mass"]),
     "unknown key in simulation": (_with("simulation", steps=10), ["simulation.steps", "max_steps"]),
     "table not a table": ({"hub": 3.0}, ["hub"]),
+    # Non-finite numbers (TOML spells nan and inf): refused at parse time, naming the field.
+    "modal_q nan": (
+        _with("attitude", modal_q=[math.nan] + [0.0] * 7),
+        ["attitude.modal_q = [nan, 0.0", "must be finite"],
+    ),
+    "modal_qdot inf": (
+        _with("attitude", modal_qdot=[0.0] * 7 + [math.inf]),
+        ["attitude.modal_qdot", "inf]", "must be finite"],
+    ),
+    "angles nan": (_with("attitude", angles=[0.1, math.nan, 0.0]), ["attitude.angles", "finite"]),
+    "rates -inf": (_with("attitude", rates=[0.0, -math.inf, 0.0]), ["attitude.rates", "finite"]),
+    "inertia inf": (_with("hub", inertia=[math.inf, 1.0, 1.0]), ["hub.inertia", "finite"]),
+    "raan nan": (_with("orbit", raan=math.nan), ["orbit.raan = nan: must be finite"]),
+    "true anomaly inf": (_with("orbit", true_anomaly=math.inf), ["orbit.true_anomaly", "finite"]),
+    "decrement vector nan": (
+        _with("booms", log_decrement=[0.1, math.nan]),
+        ["booms.log_decrement", "finite"],
+    ),
+    "duration inf": (_with("simulation", duration=math.inf), ["simulation.duration", "finite"]),
+    "design bounds nan": (
+        {"design": {"variables": ["length"], "bounds": {"length": [1.0, math.nan]}}},
+        ["design.bounds", "length"],
+    ),
+    "aero vector nan": ({"aero": {"hub_size": [1.0, math.nan, 1.0]}}, ["aero.hub_size", "finite"]),
+    "control nan": (
+        {"control": {"wheel_momentum": math.nan}},
+        ["control.wheel_momentum", "finite"],
+    ),
+    "thermal inf": ({"thermal": {"solar_flux": math.inf}}, ["thermal.solar_flux", "finite"]),
 }
 
 
@@ -220,3 +250,38 @@ def test_bad_value_in_file(tmp_path):
         ValueError, match=r"booms\.bending_stiffness = -1.0: must be finite and > 0"
     ):
         load_config(path)
+
+
+def test_non_finite_toml_literals(tmp_path):
+    """TOML's own nan and inf literals are refused when the file is read, naming the field."""
+    path = tmp_path / "nan.toml"
+    for line, field in [
+        ("[attitude]\nmodal_q = [nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n", "attitude.modal_q"),
+        ("[attitude]\nrates = [0.0, +inf, 0.0]\n", "attitude.rates"),
+        ("[booms]\nlength = -nan\n", "booms.length"),
+    ]:
+        path.write_text(line)
+        with pytest.raises(ValueError, match="must be finite") as info:
+            load_config(path)
+        assert str(info.value).startswith(f"{field} = ") and "\n" not in str(info.value)
+
+
+def test_directory_is_not_reported_missing(tmp_path):
+    with pytest.raises(IsADirectoryError) as info:
+        load_config(tmp_path)
+    assert str(info.value) == f"{tmp_path}: is a directory, not a TOML file"
+    assert isinstance(info.value, OSError)  # the CLI's exit code 2 covers it
+
+
+def test_range_message_without_bounds():
+    """A value with no bound but finiteness says just that (not "finite and finite")."""
+    with pytest.raises(ValueError) as info:
+        check_range("control.wheel_momentum", math.nan)
+    assert str(info.value) == "control.wheel_momentum = nan: must be finite"
+    with pytest.raises(ValueError) as info:
+        check_range("control.max_dipole", -1.0, gt=0, finite=False)
+    assert str(info.value) == "control.max_dipole = -1.0: must be > 0"
+    with pytest.raises(ValueError) as info:
+        check_range("booms.length", -1.0, gt=0)
+    assert str(info.value) == "booms.length = -1.0: must be finite and > 0"
+    check_range("control.max_dipole", math.inf, gt=0, finite=False)  # no limit: allowed
