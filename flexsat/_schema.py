@@ -15,6 +15,7 @@ import tomllib
 from typing import Any
 
 from ._physics import _aero, _control, _thermal
+from ._physics._checks import toml_key
 from ._physics._dynamics import SumTorque
 
 DEFAULT_TOML = """\
@@ -37,7 +38,7 @@ tip_mass = 5.0                  # m2 (kg), point mass at each tip, >= 0
 bending_stiffness = 5.0         # EJ (N m^2), > 0, the same in both bending planes
 mount_angle = 0.0               # gamma (rad), in (-pi/2, pi/2]; 0 = straight dumbbell along x3
 root_offset = [0.0, 0.5]        # [R2, R1] (m): boom roots at (-R2, 0, +-R1) in body axes, R1 >= 0
-modes = 2                       # n, assumed modes per bending plane (integer >= 1): 4n coordinates
+modes = 2                       # n, assumed modes per bending plane (integer in [1, 100]): 4n coordinates
 log_decrement = 0.03            # logarithmic decrement of free boom vibration, >= 0; scalar or one per mode
 mode_shape = "clamped_free_tip" # "clamped_free_tip", "clamped_free" or "polynomial"
 # root_stiffness = [1.0, 1.0]   # k_r (N m/rad), > 0: rotational root springs [in-plane, out-of-plane] or one
@@ -267,9 +268,9 @@ def _canonical(name: str, kind: str, v):
         out = {}
         for key, b in v.items():
             if not (isinstance(b, list) and len(b) == 2 and all(_is_number(x) for x in b)):
-                raise ValueError(f"{name}.{key} = {b!r}: must be [lower, upper]")
+                raise ValueError(f"{name}.{toml_key(key)} = {b!r}: must be [lower, upper]")
             if not b[0] < b[1]:
-                raise ValueError(f"{name}.{key} = {b!r}: lower must be < upper")
+                raise ValueError(f"{name}.{toml_key(key)} = {b!r}: lower must be < upper")
             out[key] = [float(b[0]), float(b[1])]
         return out
     if kind == "int":
@@ -293,6 +294,26 @@ def _canonical(name: str, kind: str, v):
     return v
 
 
+def check_integers(data, name: str = "config") -> None:
+    """Refuse integers outside TOML's 64-bit range anywhere in `data` (``tomllib`` reads any
+    length; no float holds one beyond 1.8e308, and no count needs one beyond 2**63).
+
+    **Raises:** ``ValueError`` naming the field (``hub.mass``, ``hub.inertia[0]``).
+    """
+    if isinstance(data, dict):
+        for key, value in data.items():
+            sub = toml_key(key) if name == "config" else f"{name}.{toml_key(key)}"
+            check_integers(value, sub)
+    elif isinstance(data, list):
+        for i, value in enumerate(data):
+            check_integers(value, f"{name}[{i}]")
+    elif isinstance(data, int) and not isinstance(data, bool) and not _INT64 <= data < -_INT64:
+        raise ValueError(f"{name}: a {data.bit_length()}-bit integer, outside TOML's 64-bit range")
+
+
+_INT64 = -(2**63)
+
+
 def merge(data: dict) -> dict[str, dict[str, Any]]:
     """Defaults overlaid with ``data``, after checking table and key names and TOML types."""
     if not isinstance(data, dict):
@@ -301,7 +322,7 @@ def merge(data: dict) -> dict[str, dict[str, Any]]:
     for table, body in data.items():
         if table not in _SCHEMA:
             raise ValueError(
-                f"config: unknown table [{table}]; allowed tables: {', '.join(_SCHEMA)}"
+                f"config: unknown table [{toml_key(table)}]; allowed tables: {', '.join(_SCHEMA)}"
             )
         if not isinstance(body, dict):
             msg = f"config: {table} must be a table [{table}], got {body!r}"
@@ -309,7 +330,7 @@ def merge(data: dict) -> dict[str, dict[str, Any]]:
         for key in body:
             if key not in _SCHEMA[table]:
                 raise ValueError(
-                    f"{table}.{key}: unknown key; allowed keys in [{table}]: "
+                    f"{table}.{toml_key(key)}: unknown key; allowed keys in [{table}]: "
                     f"{', '.join(_SCHEMA[table])}"
                 )
     merged: dict[str, dict[str, Any]] = {}

@@ -25,7 +25,7 @@ from ._numerics._settings import SolverSettings, run_length_s
 from ._physics._initial import InitialConditions, initial_state
 from ._physics._orbit import Orbit
 from ._physics._satellite import Booms, Hub, Satellite
-from ._schema import DEFAULT_TOML, DESIGN_TOML_EXAMPLE, merge, model_tables
+from ._schema import DEFAULT_TOML, DESIGN_TOML_EXAMPLE, check_integers, merge, model_tables
 from ._studies._sampling import MonteCarloSettings, parse_montecarlo
 
 
@@ -98,8 +98,10 @@ def parse_config(data: dict) -> Config:
     """Build a ``Config`` from a dict of tables (as ``tomllib`` reads them).
 
     **Raises:** ``ValueError`` (one line, naming the field, e.g. ``booms.length``) for unknown
-    tables or keys, values of the wrong type, length or range.
+    tables or keys, values of the wrong type, length or range, non-finite numbers and integers
+    beyond 64 bits.
     """
+    check_integers(data)
     montecarlo = None
     if isinstance(data, dict) and "montecarlo" in data:
         # The optional [montecarlo] table is parsed on its own (flexsat._sampling).

@@ -13,6 +13,8 @@ it on itself (a global switch that changes every other array of the process); it
 
 from __future__ import annotations
 
+import re
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -36,6 +38,27 @@ def concrete(x):
         return np.asarray(x)
     except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError, TypeError):
         return None
+
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def toml_key(key) -> str:
+    """A key as TOML writes it, for messages: bare (``length``) or a quoted basic string with
+    escapes (``"a\\nb"``), so a message naming a user's key stays on one line."""
+    key = str(key)
+    if _BARE_KEY.fullmatch(key):
+        return key
+    escaped = {'"': '\\"', "\\": "\\\\", "\n": "\\n", "\t": "\\t", "\r": "\\r"}
+    out = []
+    for c in key:
+        if c in escaped:
+            out.append(escaped[c])
+        elif c.isprintable():
+            out.append(c)
+        else:
+            out.append(f"\\u{ord(c):04X}" if ord(c) < 0x10000 else f"\\U{ord(c):08X}")
+    return '"' + "".join(out) + '"'
 
 
 def check_range(name, value, *, gt=None, ge=None, lt=None, le=None, finite=True):

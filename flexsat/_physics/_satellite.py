@@ -54,6 +54,12 @@ class Hub(eqx.Module):
             )
 
 
+# Beyond any use (the assumed-mode series converges in a few modes), and a bound on the arrays a
+# model builds (the state alone has 8n + 8 entries): a typo of `modes = 2000000000` is refused
+# instead of allocating gigabytes.
+MAX_MODES = 100
+
+
 class Booms(eqx.Module):
     """The two identical elastic stabilizers S1, S2 with tip masses.
 
@@ -67,7 +73,7 @@ class Booms(eqx.Module):
     - `root_offset`: [R2, R1] (m), the roots at (-R2, 0, +-R1) in body axes; R1 >= 0.
     - `log_decrement`: logarithmic decrement delta of free boom vibration, >= 0: a scalar or one
       per mode (shape (n,)). Damping ratio zeta = delta / sqrt(4 pi^2 + delta^2).
-    - `n_modes`: n, assumed modes per bending plane (static, >= 1).
+    - `n_modes`: n, assumed modes per bending plane (static, in [1, ``MAX_MODES``]).
     - `mode_shape`: ``"clamped_free_tip"`` (default), ``"clamped_free"`` or ``"polynomial"``
       (static).
     - `root_stiffness`: k_r (N m/rad) of a rotational spring at each boom root, > 0: a scalar or
@@ -106,9 +112,11 @@ class Booms(eqx.Module):
         if (
             not isinstance(self.n_modes, (int, np.integer))
             or isinstance(self.n_modes, bool)
-            or self.n_modes < 1
+            or not 1 <= self.n_modes <= MAX_MODES
         ):
-            raise ValueError(f"booms.modes = {self.n_modes!r}: must be an integer >= 1")
+            raise ValueError(
+                f"booms.modes = {self.n_modes!r}: must be an integer in [1, {MAX_MODES}]"
+            )
         if self.mode_shape not in MODE_SHAPES:
             raise ValueError(
                 f"booms.mode_shape = {self.mode_shape!r}: must be one of {', '.join(MODE_SHAPES)}"

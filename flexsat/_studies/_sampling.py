@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from .._numerics._parameters import REGISTRY
+from .._physics._checks import toml_key
 
 # TOML path -> (model, field) of the parameter it disperses (from the one registry).
 DISPERSIBLE: dict[str, tuple[str, str]] = {p.toml: (p.model, p.field) for p in REGISTRY.values()}
@@ -177,7 +178,8 @@ def _number_or_list(name, v):
 
 
 def _parse_dispersion(path: str, body) -> Dispersion:
-    name = f"montecarlo.dispersions.{path}"
+    # The path's parts as TOML keys: bare where they can be, so one line whatever the keys.
+    name = "montecarlo.dispersions." + ".".join(toml_key(part) for part in path.split("."))
     if path not in DISPERSIBLE:
         raise ValueError(
             f"{name}: cannot disperse {path!r}; dispersible parameters: {', '.join(DISPERSIBLE)}"
@@ -188,7 +190,7 @@ def _parse_dispersion(path: str, body) -> Dispersion:
             "std = 0.1 }"
         )
     dist = body.get("distribution")
-    if dist not in _DIST_PARAMS:
+    if not isinstance(dist, str) or dist not in _DIST_PARAMS:
         raise ValueError(
             f"{name}.distribution = {dist!r}: must be one of {', '.join(_DIST_PARAMS)}"
         )
@@ -196,7 +198,7 @@ def _parse_dispersion(path: str, body) -> Dispersion:
     for key in body:
         if key != "distribution" and key not in required + optional:
             raise ValueError(
-                f"{name}.{key}: unknown key for a {dist} distribution; keys: "
+                f"{name}.{toml_key(key)}: unknown key for a {dist} distribution; keys: "
                 f"{', '.join(required + optional)}"
             )
     for key in required:
@@ -234,7 +236,7 @@ def parse_montecarlo(table) -> MonteCarloSettings:
     for key in table:
         if key not in _MC_KEYS and key != "dispersions":
             raise ValueError(
-                f"montecarlo.{key}: unknown key; allowed keys in [montecarlo]: "
+                f"montecarlo.{toml_key(key)}: unknown key; allowed keys in [montecarlo]: "
                 f"{', '.join([*_MC_KEYS, 'dispersions'])}"
             )
     values: dict[str, Any] = {}

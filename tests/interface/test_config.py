@@ -119,6 +119,40 @@ BAD = {
         ["control.wheel_momentum", "finite"],
     ),
     "thermal inf": ({"thermal": {"solar_flux": math.inf}}, ["thermal.solar_flux", "finite"]),
+    # Found by the fuzzer (test_config_fuzz.py): each was a crash or a message on two lines.
+    "key with a newline": (_with("booms", **{"len\ngth": 1.0}), ['booms."len\\ngth"', "unknown"]),
+    "table with a newline": ({"bo\noms": {}}, ['["bo\\noms"]', "allowed tables"]),
+    "montecarlo key with a newline": (
+        {"montecarlo": {"see\nd": 1}},
+        ['montecarlo."see\\nd"', "unknown key"],
+    ),
+    "dispersion key with a newline": (
+        {"montecarlo": {"dispersions": {"booms.tip_mass": {"distribution": "normal", "m\n": 1}}}},
+        ['montecarlo.dispersions.booms.tip_mass."m\\n"', "unknown key"],
+    ),
+    "design bound with a newline": (
+        {"design": {"bounds": {"len\ngth": [2.0, 1.0]}}},
+        ['design.bounds."len\\ngth"', "lower must be < upper"],
+    ),
+    "distribution a table": (
+        {"montecarlo": {"dispersions": {"booms.tip_mass": {"distribution": {"normal": 1}}}}},
+        ["montecarlo.dispersions.", "distribution = {'normal': 1}", "normal"],
+    ),
+    "distribution a list": (
+        {"montecarlo": {"dispersions": {"booms.tip_mass": {"distribution": ["normal"]}}}},
+        ["distribution = ['normal']", "must be one of"],
+    ),
+    "modes huge": (_with("booms", modes=2**40), ["booms.modes = 1099511627776", "[1, 100]"]),
+    "modes 101": (_with("booms", modes=101), ["booms.modes", "[1, 100]"]),
+    "integer beyond 64 bits": (_with("hub", mass=10**400), ["hub.mass", "64-bit"]),
+    "integer 2**63 in a list": (
+        _with("hub", inertia=[10.0, 2**63, 8.0]),
+        ["hub.inertia[1]: a 64-bit integer", "outside"],
+    ),
+    "montecarlo integer beyond 64 bits": (
+        {"montecarlo": {"capture_threshold": 10**400}},
+        ["montecarlo.capture_threshold", "64-bit"],
+    ),
 }
 
 
