@@ -5,9 +5,10 @@ A configuration is a TOML file with the tables ``[hub]``, ``[booms]``, ``[orbit]
 Every key has a default, so a file need only name what differs from the built-in satellite; whole
 tables may be left out. All values are SI (kg, m, s, N m^2) and angles are radians.
 
-Parsing checks the TOML types here (a number where a number belongs, no unknown tables or keys)
-and leaves the physical ranges to the ``__check_init__`` of ``flexsat.Hub``, ``Booms``, ``Orbit``
-and ``InitialConditions``, whose one-line ``ValueError`` messages name the TOML field
+Parsing checks the TOML types here (a finite number where a number belongs: TOML's ``nan`` and
+``inf`` are refused; integers within 64 bits; no unknown tables or keys) and leaves the physical
+ranges to the ``__check_init__`` of ``flexsat.Hub``, ``Booms``, ``Orbit`` and
+``InitialConditions``, whose one-line ``ValueError`` messages name the TOML field
 (``booms.length = -1.0: must be finite and > 0``).
 """
 
