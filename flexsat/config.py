@@ -5,9 +5,10 @@ A configuration is a TOML file with the tables ``[hub]``, ``[booms]``, ``[orbit]
 Every key has a default, so a file need only name what differs from the built-in satellite; whole
 tables may be left out. All values are SI (kg, m, s, N m^2) and angles are radians.
 
-Parsing checks the TOML types here (a number where a number belongs, no unknown tables or keys)
-and leaves the physical ranges to the ``__check_init__`` of ``flexsat.Hub``, ``Booms``, ``Orbit``
-and ``InitialConditions``, whose one-line ``ValueError`` messages name the TOML field
+Parsing checks the TOML types here (a finite number where a number belongs: TOML's ``nan`` and
+``inf`` are refused; integers within 64 bits; no unknown tables or keys) and leaves the physical
+ranges to the ``__check_init__`` of ``flexsat.Hub``, ``Booms``, ``Orbit`` and
+``InitialConditions``, whose one-line ``ValueError`` messages name the TOML field
 (``booms.length = -1.0: must be finite and > 0``).
 """
 
@@ -25,7 +26,7 @@ from ._numerics._settings import SolverSettings, run_length_s
 from ._physics._initial import InitialConditions, initial_state
 from ._physics._orbit import Orbit
 from ._physics._satellite import Booms, Hub, Satellite
-from ._schema import DEFAULT_TOML, DESIGN_TOML_EXAMPLE, merge, model_tables
+from ._schema import DEFAULT_TOML, DESIGN_TOML_EXAMPLE, check_integers, merge, model_tables
 from ._studies._sampling import MonteCarloSettings, parse_montecarlo
 
 
@@ -98,8 +99,10 @@ def parse_config(data: dict) -> Config:
     """Build a ``Config`` from a dict of tables (as ``tomllib`` reads them).
 
     **Raises:** ``ValueError`` (one line, naming the field, e.g. ``booms.length``) for unknown
-    tables or keys, values of the wrong type, length or range.
+    tables or keys, values of the wrong type, length or range, non-finite numbers and integers
+    beyond 64 bits.
     """
+    check_integers(data)
     montecarlo = None
     if isinstance(data, dict) and "montecarlo" in data:
         # The optional [montecarlo] table is parsed on its own (flexsat._sampling).
@@ -168,12 +171,15 @@ def parse_config(data: dict) -> Config:
 def load_config(path: str | Path | None = None) -> Config:
     """Read a TOML configuration file (``None``: the built-in default, ``DEFAULT_TOML``).
 
-    **Raises:** ``FileNotFoundError`` if the file does not exist; ``ValueError`` (one line) for
-    invalid TOML or invalid values.
+    **Raises:** ``FileNotFoundError`` if the file does not exist, ``IsADirectoryError`` if the
+    path is a directory (both ``OSError``); ``ValueError`` (one line) for invalid TOML or invalid
+    values (non-finite numbers included).
     """
     if path is None:
         return parse_config(tomllib.loads(DEFAULT_TOML))
     path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path}: is a directory, not a TOML file")
     if not path.is_file():
         raise FileNotFoundError(f"config file not found: {path}")
     try:
