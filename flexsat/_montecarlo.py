@@ -51,6 +51,7 @@ import numpy as np
 from . import _store
 from ._numerics._parameters import BY_TOML_KEY
 from ._numerics._settings import EXPONENTIAL_SOLVERS
+from ._physics._checks import require_x64
 from ._physics._coefficients import coefficients
 from ._physics._observables import observables
 from ._studies._montecarlo import (
@@ -762,14 +763,11 @@ def monte_carlo(
     metadata), or 32-bit JAX in this process (in-process runs need
     ``jax.config.update("jax_enable_x64", True)``).
     """
+    local = scheduler is None and client is None and workers is None
+    if local:  # the workers of a cluster enable 64-bit JAX themselves
+        require_x64("monte_carlo")
     config_toml = config if isinstance(config, str) else config.to_toml()
     run = prepare(config_toml)
-    local = scheduler is None and client is None and workers is None
-    if local and not jax.config.jax_enable_x64:
-        raise ValueError(
-            'flexsat Monte Carlo runs in float64: call jax.config.update("jax_enable_x64", True) '
-            "first"
-        )
     path = Path(store)
     from tqdm.auto import tqdm
 

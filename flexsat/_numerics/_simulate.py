@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._physics._attitude import nominal_dcm
-from .._physics._checks import check_range
+from .._physics._checks import check_range, require_x64
 from .._physics._coefficients import Coefficients, coefficients
 from .._physics._dynamics import (
     Params,
@@ -82,6 +82,7 @@ def solve(
     **Returns:** `(ys, result, num_steps)`: states (len(ts), 8 + 8n + M), diffrax's ``RESULTS`` code
     and the number of steps taken. Unreached saves are ``inf``.
     """
+    require_x64("solve")
     settings = resolve_settings(settings, rtol=rtol, atol=atol, solver=solver, max_steps=max_steps)
     return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), adjoint, progress)[:3]
 
@@ -417,9 +418,16 @@ def simulate(
 
     **Returns:** a ``Trajectory``.
 
-    **Raises:** ``ValueError`` for bad input; ``IntegrationError`` if the solver fails, saying
-    the time reached and why.
+    **Raises:** ``ValueError`` for bad input (a start outside the model's range, an explicit
+    solver whose stability alone needs more than ``max_steps``; ``PrecisionError`` if 64-bit JAX
+    is off); ``IntegrationError`` if the solver fails or cannot finish within ``max_steps``,
+    saying the time reached and why; ``KeyboardInterrupt`` within a fraction of a second of a
+    Ctrl-C, also while XLA integrates.
+
+    Warns (``UserWarning``) when the nominal orientation is an unstable equilibrium of the rigid
+    satellite (``_warn_if_unstable``).
     """
+    require_x64("simulate")
     ic = InitialConditions() if ic is None else ic
     duration_s = run_length_s(orbit, duration_s=duration_s, orbits=orbits, saves=saves)
     settings = resolve_settings(settings, rtol=rtol, atol=atol, solver=solver, max_steps=max_steps)

@@ -72,10 +72,6 @@ _SCRIPT = textwrap.dedent(
     """
 )
 
-# Entry points whose module another branch owns; their guard is one line each, pending there
-# (``flexsat/_numerics/_simulate.py``: simulate, solve; ``flexsat/_montecarlo.py``: monte_carlo,
-# which until then raises its own ValueError). Strict: the test says when the guard lands.
-_PENDING = {"simulate", "solve", "monte_carlo"}
 ENTRY_POINTS = [
     "simulate",
     "solve",
@@ -114,13 +110,7 @@ def x64_off_run():
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def _case(name):
-    if name in _PENDING:
-        return pytest.param(name, marks=pytest.mark.xfail(strict=True, reason="guard pending"))
-    return name
-
-
-@pytest.mark.parametrize("name", [_case(n) for n in ENTRY_POINTS])
+@pytest.mark.parametrize("name", ENTRY_POINTS)
 def test_entry_point_refuses_float32(x64_off_run, name):
     assert x64_off_run["x64_before"] is False
     got = x64_off_run["results"][name]
