@@ -167,7 +167,11 @@ def _add_montecarlo_parsers(sub) -> None:
     )
     p.add_argument("--samples", type=int, default=None, help="override montecarlo.samples")
     p.add_argument("--chunk-size", type=int, default=None, help="override montecarlo.chunk_size")
-    p.add_argument("--overwrite", action="store_true", help="discard an existing store first")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="discard an existing store first (also one damaged beyond repair; never one that another process is writing)",
+    )
     p.add_argument(
         "--progress",
         action=argparse.BooleanOptionalAction,
@@ -180,6 +184,10 @@ def _add_montecarlo_parsers(sub) -> None:
     p.add_argument("--plot", default=None, help="figure file (default: STORE.png beside it)")
     p.add_argument("--no-plot", action="store_true", help="do not write the figure")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _show_one_line(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"flexsat: warning: {str(message).splitlines()[0]}", file=sys.stderr)
 
 
 def _warn_lines(caught) -> None:
@@ -320,14 +328,18 @@ def _montecarlo(args) -> int:
         cfg = _config.parse_config(raw)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     start = time.perf_counter()
-    ds = monte_carlo(
-        cfg,
-        args.out,
-        scheduler=args.scheduler,
-        workers=args.workers,
-        progress=progress,
-        overwrite=args.overwrite,
-    )
+    with warnings.catch_warnings():
+        # The runner's warnings (chunks repaired, a faster solver) as one line each, at once.
+        warnings.simplefilter("always")
+        warnings.showwarning = _show_one_line
+        ds = monte_carlo(
+            cfg,
+            args.out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            progress=progress,
+            overwrite=args.overwrite,
+        )
     wall = time.perf_counter() - start
     result = ds["result"].values
     print(
@@ -348,7 +360,11 @@ def _report(args) -> int:
     if not args.no_plot:
         out = Path(args.plot) if args.plot else Path(str(Path(args.store)).rstrip("/") + ".png")
         _check_outputs({"--plot": out})
-    ds = open_monte_carlo(args.store).load()
+    ds = open_monte_carlo(args.store)
+    try:
+        ds = ds.load()
+    except Exception as err:  # noqa: BLE001 -- a file changed or failed after the check
+        raise ValueError(f"store {args.store}: cannot be read ({err})") from None
     if args.json:
         print(json.dumps(summarize_monte_carlo(ds)))
     else:

@@ -1,0 +1,144 @@
+"""The command line under hostile but realistic use: outputs that cannot work, files replaced
+atomically, Ctrl-C and SIGTERM at random instants, an interrupted Monte Carlo run.
+
+The exit statuses are the documented ones: 0 ok, 1 a failed integration, 2 bad input or an
+unusable file, 130 interrupted (SIGINT), 143 terminated (SIGTERM).
+"""
+
+from __future__ import annotations
+
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from helpers import MONTE_CARLO_TOML
+
+import flexsat as fs
+from flexsat.cli import main
+from flexsat.io import load_results
+
+SHORT = """\
+[booms]
+modes = 1
+
+[simulation]
+orbits = 0.05
+saves = 21
+"""
+
+
+def _flexsat(*args, cwd) -> subprocess.Popen:
+    return subprocess.Popen(  # noqa: S603
+        [sys.executable, "-m", "flexsat", *map(str, args)],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _one_line(stderr: str, start: str = "flexsat: error: ") -> str:
+    lines = [line for line in stderr.strip().splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(start), stderr
+    assert "Traceback" not in stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--out", "r.png", "--plot", "r.png"], "--plot r.png: is also the --out file"),
+        (["--out", "c.toml"], "is the config this command reads"),
+        (["--out", "."], "is a directory"),
+        (["--out", "missing/r.nc"], "output folder not found"),
+        (["--plot", "/proc/r.png"], "cannot write in the folder /proc"),
+    ],
+)
+def test_unusable_outputs_are_refused_before_any_work(tmp_path, capsys, monkeypatch, args, message):
+    config = tmp_path / "c.toml"
+    config.write_text(SHORT)
+    monkeypatch.chdir(tmp_path)
+    start = time.perf_counter()
+    assert main(["simulate", str(config.name), *args]) == 2
+    err = _one_line(capsys.readouterr().err)
+    assert message in err
+    assert time.perf_counter() - start < 5.0  # nothing was compiled
+    assert config.read_text() == SHORT  # the configuration is intact
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"]
+
+
+def test_other_commands_check_their_outputs_too(tmp_path, capsys):
+    config = tmp_path / "c.toml"
+    config.write_text(SHORT)
+    cases = [
+        (["modes", str(config), "--plot", str(config)], "is the config"),
+        (["stability", str(config), "--grid", "k1=0:1:2", "--grid", "k3=0:1:2",
+          "--out", str(tmp_path / "m.nc"), "--plot", str(tmp_path / "m.nc")], "is also the --out"),
+        (["sensitivity", str(config), "--plot", str(tmp_path)], "is a directory"),
+        (["plot", str(config), "--out", str(config)], "is the results file"),
+        (["montecarlo", str(config), "--out", str(config)], "is a file, not a results store"),
+    ]  # fmt: skip
+    for args, message in cases:
+        assert main(args) == 2, args
+        assert message in _one_line(capsys.readouterr().err), args
+    assert config.read_text() == SHORT
+
+
+def test_simulate_replaces_an_old_results_file_and_warns_of_an_unstable_equilibrium(tmp_path):
+    # The radial orientation of the default satellite is unstable (``flexsat modes`` says so).
+    (tmp_path / "c.toml").write_text(SHORT + '\n[attitude]\norientation = "radial"\n')
+    old = tmp_path / "old.nc"
+    old.write_bytes(b"an older results file")
+    inode = old.stat().st_ino
+    proc = _flexsat("simulate", "c.toml", "--out", "old.nc", "--no-plot", cwd=tmp_path)
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+    assert "flexsat: warning: the nominal orientation 'radial' is an unstable equilibrium" in err
+    assert old.stat().st_ino != inode  # replaced by a rename, not overwritten in place
+    assert load_results(old).attrs["orientation"] == "radial"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml", "old.nc"]
+
+
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_at_a_random_instant_stops_simulate_at_once(tmp_path, signum, status):
+    # Delays from the start of the process: importing, compiling, integrating (a long run:
+    # 2000 orbits of the default satellite). Each ends within a second, with one line and no
+    # partial output.
+    (tmp_path / "c.toml").write_text("[simulation]\norbits = 2000\nsaves = 101\n")
+    rng = random.Random(int(signum))
+    for delay in (rng.uniform(0.05, 1.0), rng.uniform(1.0, 8.0)):
+        proc = _flexsat("simulate", "c.toml", "--out", "r.nc", cwd=tmp_path)
+        time.sleep(delay)
+        sent = time.perf_counter()
+        proc.send_signal(signum)
+        out, err = proc.communicate(timeout=60)
+        latency = time.perf_counter() - sent
+        assert proc.returncode == status, (delay, err)
+        line = _one_line(err, "flexsat: ")
+        assert "simulate stopped; nothing was written" in line, line
+        assert latency < 1.5, (delay, latency)
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"]
+
+
+def test_an_interrupted_monte_carlo_run_keeps_its_chunks_and_says_how_to_resume(tmp_path):
+    (tmp_path / "mc.toml").write_text(MONTE_CARLO_TOML.format(samples=3000, chunk=7))
+    proc = _flexsat("montecarlo", "mc.toml", "--out", "p.zarr", cwd=tmp_path)
+    progress = tmp_path / "p.zarr" / "_progress"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if progress.is_dir() and any(p.name.startswith("chunk_") for p in progress.iterdir()):
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    line = _one_line(err, "flexsat: ")
+    assert "chunks are saved in p.zarr; run the same command to resume" in line, line
+    ds = fs.open_monte_carlo(tmp_path / "p.zarr")  # verified: nothing damaged
+    assert 1 <= ds.attrs["chunks_done"] < ds.attrs["n_chunks"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mc.toml", "p.zarr"]
+    assert Path(tmp_path / "p.zarr").is_dir()
