@@ -173,3 +173,33 @@ def test_ctrl_c_inside_the_integration_stops_it_within_a_second():
     proc.wait(timeout=60)
     assert line[0] == "interrupted", line
     assert latency < 1.0, latency
+
+
+def test_a_nearly_parabolic_orbit_is_stopped_early_not_at_max_steps():
+    # e = 0.999: after the perigee pass the satellite tumbles and every step stays short; the
+    # run used to take a minute to exhaust max_steps = 500,000. Now the projection stops it
+    # after a few percent of that.
+    cfg = _cfg(orbit={"eccentricity": 0.999, "semi_major_axis": 7.0e9})
+    with pytest.raises(fs.IntegrationError, match="cannot finish within") as e:
+        fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=1, saves=11)
+    steps = int(str(e.value).split("max_steps = 500000: ")[1].split(" steps")[0])
+    assert steps < 0.2 * 500_000
+
+
+def test_ctrl_c_stops_the_other_long_commands_too(tmp_path):
+    # fit, design, sensitivity and stability run in the same worker thread as simulate; one of
+    # them, interrupted while it compiles and differentiates, ends the same way.
+    proc = subprocess.Popen(  # noqa: S603
+        [sys.executable, "-m", "flexsat", "sensitivity", "--no-plot"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(4.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == [
+        "flexsat: interrupted (Ctrl-C): sensitivity stopped; nothing was written"
+    ]
