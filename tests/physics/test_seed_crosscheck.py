@@ -563,8 +563,42 @@ def test_translational_terms_of_2_19_are_balanced(setup):
     aq = np.asarray(c.a1).T @ q
     printed = _print_2_19_translational(seed, K_VEC, q, MU_R2)
     close(printed, MU_R2 * np.cross(K_VEC, aq))
-    inertial = -np.cross(aq, -MU_R2 * K_VEC)  # -a q x (V_C' + w x V_C)
-    np.testing.assert_allclose(printed + inertial, 0.0, atol=1e-12 * np.max(np.abs(printed)))
+    inertial = -np.cross(
+        seed.all_a().T @ q, -MU_R2 * K_VEC
+    )  # -a q x (V_C' + w x V_C), a from (2.9)
+    close(printed + inertial, 0.0, scale=np.max(np.abs(printed)))
+
+
+def test_printed_prefactors_of_2_18_are_wrong(setup):
+    """(2.18) as printed: m_g = ... + (mu/r^3) k x sum a^a q_a - 1/(6 mu/r^3) k.sum Lambda^a q_a x k.
+
+    - The first prefactor: the term must cancel -sum q_a a^a x (V_C' + w x V_C) of (1.14), with the
+      Keplerian acceleration -(mu/r^2) k, at every radius (and the print's own (2.19) writes it with
+      mu/r^2, test_translational_terms_of_2_19_are_balanced). With mu/r^3 it does not.
+    - The second: (2.16)'s -3 mu/r^3 k.(Theta + Theta^+) x k with Theta^+ = 2 sum Lambda^a q_a gives
+      -6 mu/r^3; flexsat's exact d(tau_g)/dq (the closed-form gravity-gradient torque of the deformed
+      body) and the print's own (2.19) bracket agree with -6 mu/r^3, not with 1/(6 mu/r^3)."""
+    _, c, seed, _ = setup
+    big_n = 4 * seed.n
+    q = np.linspace(-1, 1, big_n)
+    aq = seed.all_a().T @ q
+    mu = 3.986e14
+    for r in (6.8e6, 4.2e7):
+        inertial = -np.cross(aq, -(mu / r**2) * K_VEC)
+        close((mu / r**2) * np.cross(K_VEC, aq) + inertial, 0.0, scale=np.max(np.abs(inertial)))
+        printed = (mu / r**3) * np.cross(K_VEC, aq)
+        assert np.max(np.abs(printed + inertial)) > 0.5 * np.max(np.abs(inertial))
+
+    def lam_term(factor, q):
+        lam_q = sum(seed.Lambda(b, p, a) * q[seed.idx(b, p, a)] for b, p, a in coords(seed))
+        return factor * np.cross(lam_q @ K_VEC, K_VEC)
+
+    jac = _jacobians(c, np.zeros(3))[0]  # gravity only: w = 0, q' = 0
+    exact = jac @ q
+    close(lam_term(-6 * MU_R3, q), exact, scale=np.max(np.abs(jac)))
+    close(lam_term(-6 * MU_R3, q), _print_2_19_lambda(seed, K_VEC, q, MU_R3))
+    printed = lam_term(-1 / (6 * MU_R3), q)
+    assert np.max(np.abs(printed - exact)) > 1e3 * np.max(np.abs(exact))
 
 
 def _print_2_23(seed, k, q, mu_r3):
@@ -671,8 +705,45 @@ def test_translational_terms_of_2_23_are_balanced(setup):
     a1, a2 = np.asarray(c.a1), np.asarray(c.a2)
     from_code = -MU_R2 * (a1 @ K_VEC + np.einsum("klj,l,j->k", a2, q, K_VEC))
     close(printed, _combine(seed, from_code))
-    inertial = -(a1 + np.einsum("klj,l->kj", a2, q)) @ (-MU_R2 * K_VEC)
-    np.testing.assert_allclose(from_code + inertial, 0.0, atol=1e-12 * np.max(np.abs(from_code)))
+    # The balancing within the print alone: (1.15)'s -(a^a + sum a^{ab} q_b).(V_C' + w x V_C),
+    # with the orbital acceleration -(mu/r^2) k and the a^a, a^{ab} of the printed (2.9),
+    # cancels the printed mu/r^2 lines of (2.23).
+    inertial = -(seed.all_a() + np.einsum("klj,l->kj", _seed_a2(seed), q)) @ (-MU_R2 * K_VEC)
+    close(printed + _combine(seed, inertial), 0.0, scale=np.max(np.abs(printed)))
+
+
+def _seed_a2(seed):
+    """(2.9) a^{ab} as flexsat's (N, N, 3) array: a_1^{ab} = a_1^{n+a,n+b} = m_*^{ab} L^-1
+    (i1 sin g - i3 cos g), a_2^{ab} likewise with +i3 cos g, zero across planes and booms."""
+    big_n = 4 * seed.n
+    out = np.zeros((big_n, big_n, 3))
+    for b, p, a in coords(seed):
+        for bb in range(seed.n):
+            e = i1 * sg - i3 * cg if b == 0 else i1 * sg + i3 * cg
+            out[seed.idx(b, p, a), seed.idx(b, p, bb)] = seed.mstar[a, bb] / L * e
+    return out
+
+
+def test_printed_mu_r3_of_2_23_last_line_does_not_balance(setup):
+    """As printed, the last mu-line of (2.23) is -mu/(r^3 L) sum m_*(sin g d1 y_n - cos g d3 x_n).
+    The term it must cancel, the y_n combination of -(sum a^{ab} q_b).(V_C' + w x V_C) of (1.15)
+    with the Keplerian acceleration -(mu/r^2) k of the centre of mass, scales as 1/r^2: the
+    printed 1/r^3 leaves a residual at every radius but one (r = 1 m); the corrected mu/r^2
+    cancels it at every radius."""
+    _, _, seed, _ = setup
+    n = seed.n
+    q = np.linspace(-1, 1, 4 * seed.n)
+    _, _, xn, yn = _xy(seed, q)
+    ms = seed.mstar
+    mu = 3.986e14
+    for r in (6.8e6, 4.2e7):
+        mu_r2, mu_r3 = mu / r**2, mu / r**3
+        inertial = -np.einsum("klj,l->kj", _seed_a2(seed), q) @ (-mu_r2 * K_VEC)
+        target = _combine(seed, inertial)[3 * n :]  # the Q_{n+a} - Q*_{n+a} combination
+        bracket = ms @ (sg * K_VEC[0] * yn - cg * K_VEC[2] * xn) / L
+        close(-mu_r2 * bracket + target, 0.0, scale=np.max(np.abs(target)))
+        printed = -mu_r3 * bracket
+        assert np.max(np.abs(printed + target)) > 0.5 * np.max(np.abs(target))
 
 
 def test_elastic_forces_2_26(setup):
@@ -758,6 +829,70 @@ def test_rotational_terms_2_11_to_2_13(setup):
     eqd = np.stack([_print_211_213_w_qdot(seed, W, e) for e in np.eye(big_n)], axis=1)
     close(jq, -eq)
     close(jqd, -eqd)
+
+
+def _from_2_9_rotational(seed, w):
+    """The same left-hand-side terms from the vector form of (1.14) with the printed (2.9)
+    tensors alone: d/dt(Theta w + G q') + w x (Theta w + G q') with Theta^+ = 2 sum Lambda^k q_k,
+    G q' = sum G^k q_k' (w' = 0, q'' = 0), per coordinate k:
+    w-w-q: w x (2 Lambda^k w); w-q': 2 Lambda^k w + w x G^k."""
+    cols_q, cols_qd = [], []
+    for b, p, a in coords(seed):
+        lam, gk = seed.Lambda(b, p, a), seed.G_alpha(b, p, a)
+        cols_q.append(np.cross(w, 2 * lam @ w))
+        cols_qd.append(2 * lam @ w + np.cross(w, gk))
+    order = np.argsort([seed.idx(b, p, a) for b, p, a in coords(seed)])
+    return np.stack(cols_q, axis=1)[:, order], np.stack(cols_qd, axis=1)[:, order]
+
+
+def test_printed_2_12_and_2_13_slips_fail(setup):
+    """The garbled prints of (2.12) and (2.13), implemented as printed, against two references:
+    the vector form of the torque equation with the print's own (2.9) Lambda and G (independent
+    of flexsat) and flexsat's exact Jacobians. The corrected forms match both; each printed slip
+    alone breaks the match:
+      (2.12) "- 2 (w1^2 - w3^2) L13 x"                 (should be +)
+      (2.13) "-(2 w2' + w1 w3) L23 y_n"  at w' = 0     (should be -2 w1 w3)
+      (2.13) "(2 w2' - w1') L12 x_n"     at w' = 0     (should be 2 (w2^2 - w1^2))
+      (2.13) "- w3 (2 L11 - g) x'"                     (should be -w1 (2 L13 - g)), and
+             the missing term -w2 (2 L23 - g1) y_n'."""
+    _, c, seed, _ = setup
+    big_n = 4 * seed.n
+    w1, w2, w3 = W
+    L11, L13, L12, L23 = seed.L11, seed.L13, seed.L12n, seed.L23n
+    ref_q, ref_qd = _from_2_9_rotational(seed, W)
+    jq, _, jqd, _ = _jacobians(c, W, mu_r3=0.0)
+    close(ref_q, -jq, scale=np.max(np.abs(jq)))
+    close(ref_qd, -jqd, scale=np.max(np.abs(jqd)))
+    eye = np.eye(big_n)
+    corrected_q = np.stack([_print_211_213_w_q(seed, W, e) for e in eye], axis=1)
+    corrected_qd = np.stack([_print_211_213_w_qdot(seed, W, e) for e in eye], axis=1)
+    close(corrected_q, ref_q, scale=np.max(np.abs(ref_q)))
+    close(corrected_qd, ref_qd, scale=np.max(np.abs(ref_qd)))
+
+    def xy(e):
+        return _xy(seed, e)
+
+    # Each slip: (equation row, the printed minus the corrected term, as a function of e).
+    slips_q = {
+        "2.12 L13 sign": (1, lambda e: -4 * (w1**2 - w3**2) * L13 @ xy(e)[0]),
+        "2.13 w1 w3 L23": (2, lambda e: (-w1 * w3 + 2 * w1 * w3) * L23 @ xy(e)[3]),
+        "2.13 L12 x_n": (2, lambda e: -2 * (w2**2 - w1**2) * L12 @ xy(e)[2]),
+    }
+    slips_qd = {
+        "2.13 w3 L11 x'": (
+            2,
+            lambda e: (
+                (-w3 * (2 * L11 - seed.g) + w1 * (2 * L13 - seed.g)) @ xy(e)[0]
+                + w2 * (2 * L23 - seed.g1) @ xy(e)[3]
+            ),
+        ),
+    }
+    for slips, corrected, ref in ((slips_q, corrected_q, ref_q), (slips_qd, corrected_qd, ref_qd)):
+        for name, (row, delta) in slips.items():
+            printed = corrected.copy()
+            printed[row] += np.array([delta(e) for e in eye])
+            err = np.max(np.abs(printed - ref))
+            assert err > 1e-2 * np.max(np.abs(ref[row])), name
 
 
 def test_centrifugal_terms_2_15(setup):
