@@ -109,9 +109,17 @@ def test_fit_adam_with_bounds_not_converged_returns_best(short_data):
     assert not res.converged
     assert 5.2 <= res.estimate[0] <= 6.0
     assert len(res.loss_history) == 4
-    # the best point is returned: its loss is the lowest seen
     assert res.estimate[0] < 5.5
-    assert min(res.loss_history) <= res.loss_history[0]
+    # The best point is returned: the misfit recomputed at the estimate (a separate evaluation,
+    # and the residual form of final_loss a third) is the lowest in the history and below the
+    # misfit at the guess, which is the history's first entry.
+    kw = {"rtol": 1e-8, "atol": 1e-10}
+    at_guess = float(fs.misfit(guess, ORBIT_C, IC, short_data, ["bending_stiffness"], **kw))
+    at_best = float(fs.misfit(*res.model, short_data, ["bending_stiffness"], **kw))
+    np.testing.assert_allclose(res.loss_history[0], at_guess, rtol=1e-10)
+    np.testing.assert_allclose(at_best, min(res.loss_history), rtol=1e-10)
+    np.testing.assert_allclose(res.final_loss, at_best, rtol=1e-8)
+    assert at_best < 0.99 * at_guess
 
 
 def _ds(times, **vars_):
