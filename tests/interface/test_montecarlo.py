@@ -101,7 +101,13 @@ def test_store_layout(inprocess):
     ok = ds["result"].values == 0
     pe = ds["pointing_error"].values[ok]
     assert (pe.max(axis=1) <= ds["max_pointing_error"].values[ok] + 1e-15).all()
-    np.testing.assert_allclose(pe[:, 0], ds["pointing_error"].values[ok][:, 0])
+    # At t = 0 every sample starts at the configured (undispersed) angles: the tilt of x3 from
+    # the local vertical, closed form of C* = R1(roll) R3(yaw) R2(pitch):
+    # cos(err) = C*[2, 2] = cos(roll) cos(pitch) - sin(roll) sin(yaw) sin(pitch).
+    pitch, yaw, roll = np.asarray(_cfg().initial.angles)
+    err0 = np.arccos(np.cos(roll) * np.cos(pitch) - np.sin(roll) * np.sin(yaw) * np.sin(pitch))
+    assert err0 > 0.05
+    np.testing.assert_allclose(pe[:, 0], err0, rtol=1e-12)
     assert parse_config(tomllib.loads(ds.attrs["config_toml"])).montecarlo == _cfg().montecarlo
 
 
