@@ -456,3 +456,104 @@ def test_cli_errors(tmp_path, capsys):
     (tmp_path / "junk" / "file").write_text("x")
     assert main(["montecarlo", str(path), "--out", str(tmp_path / "junk")]) == 2
     assert "not a flexsat Monte Carlo store" in capsys.readouterr().err
+
+
+OPTIONS = """\
+[booms]
+modes = 1
+mount_angle = 0.3
+
+[simulation]
+orbits = 0.05
+saves = 21
+rtol = 1e-8
+atol = 1e-10
+solver = "tsit5"
+
+{option}
+
+[montecarlo]
+samples = 2
+seed = 4
+chunk_size = 2
+series_saves = 21
+
+[montecarlo.dispersions]
+"booms.tip_mass" = {{ distribution = "uniform", low = 1.0, high = 9.0 }}
+"orbit.semi_major_axis" = {{ distribution = "uniform", low = 6.8e6, high = 7.4e6 }}
+"attitude.rates" = {{ distribution = "normal", mean = 0.0, std = 5e-4 }}
+"""
+
+# Each option as a [table] and as the public constructor of the same model. The drag density
+# is that of ~400 km (1e-11 kg/m^3 rather than the default 800 km band's 1e-14) and the B-dot
+# gain large, so that 0.05 orbits show each far above the two programs' ~1e-7 disagreement.
+OPTION_CASES = {
+    "aero": (
+        "[aero]\nreference_density = 1e-11\ndrag_coefficient = 2.4",
+        lambda: {
+            "loads": (
+                fs.aero_load(
+                    atmosphere=fs.ExponentialAtmosphere(1e-11, 800e3, 124.64e3),
+                    drag_coefficient=2.4,
+                ),
+            )
+        },
+    ),
+    "magnetic_damper": (
+        "[control]\nbdot_gain = 1e9\nmax_dipole = 20.0",
+        lambda: {"torque_law": fs.MagneticDamper(1e9, field=fs.TiltedDipole(), max_dipole=20.0)},
+    ),
+    "bias_wheel": (
+        "[control]\nwheel_momentum = 5.0",
+        lambda: {"torque_law": fs.BiasWheel(5.0)},
+    ),
+}
+
+
+def _summaries_of(traj):
+    """The study's summaries from a trajectory, by their definitions (along-track: the x3 axis's
+    tilt from the local vertical; the largest tip displacement of either boom)."""
+    c = np.asarray(traj.dcm)
+    err = np.arctan2(np.hypot(c[:, 2, 0], c[:, 2, 1]), c[:, 2, 2])
+    defl = np.linalg.norm(np.asarray(traj.tip_deflection), axis=-1).max(axis=-1)
+    return {
+        "pointing_error": err,
+        "tip_deflection": defl,
+        "max_pointing_error": err.max(),
+        "rms_pointing_error": np.sqrt(np.mean(err**2)),
+        "max_tip_deflection": defl.max(),
+    }
+
+
+@pytest.mark.parametrize("case", list(OPTION_CASES))
+def test_environment_and_control_options_inside_a_study(case, tmp_path):
+    """A study with [aero], the magnetic B-dot damper or the bias wheel: each sample (its drawn
+    tip mass, orbit and rates from ``draw_samples``) equals ``simulate`` of that sample with the
+    model built by its public constructor, and the option changes the result (the same samples
+    without it differ)."""
+    table, build = OPTION_CASES[case]
+    text = OPTIONS.format(option=table)
+    ds = fs.monte_carlo(parse_config(tomllib.loads(text)), tmp_path / "o.zarr").load()
+    assert ds.attrs["complete"] == 1 and (ds["result"].values == 0).all()
+    drawn = fs.draw_samples(text, np.arange(2))
+    np.testing.assert_array_equal(drawn["booms.tip_mass"], ds["booms.tip_mass"].values)
+    cfg = parse_config(tomllib.loads(text))  # the nominal models (n = 1, g = 0.3)
+    kw = {"duration_s": float(ds["time"][-1]), "saves": 21, "rtol": 1e-8, "atol": 1e-10}
+    changed = []
+    for k in range(2):
+        sat = eqx.tree_at(
+            lambda s: s.booms.tip_mass, cfg.satellite, jnp.asarray(drawn["booms.tip_mass"][k])
+        )
+        orbit = eqx.tree_at(
+            lambda o: o.semi_major_axis, cfg.orbit, jnp.asarray(drawn["orbit.semi_major_axis"][k])
+        )
+        ic = eqx.tree_at(lambda i: i.rates, cfg.initial, jnp.asarray(drawn["attitude.rates"][k]))
+        own = _summaries_of(fs.simulate(sat, orbit, ic, solver="tsit5", **build(), **kw))
+        for name, value in own.items():
+            # Two programs (vmapped chunk and single call) of one tolerance-1e-8 solution.
+            np.testing.assert_allclose(
+                ds[name].values[k], value, rtol=1e-6, atol=1e-10, err_msg=f"{name}[{k}]"
+            )
+        bare = _summaries_of(fs.simulate(sat, orbit, ic, solver="tsit5", **kw))
+        changed.append(np.max(np.abs(bare["pointing_error"] - own["pointing_error"])))
+    assert min(changed) > 1e-5  # rad: the option acts, 100 x the programs' disagreement
