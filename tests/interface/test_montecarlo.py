@@ -557,3 +557,47 @@ def test_environment_and_control_options_inside_a_study(case, tmp_path):
         bare = _summaries_of(fs.simulate(sat, orbit, ic, solver="tsit5", **kw))
         changed.append(np.max(np.abs(bare["pointing_error"] - own["pointing_error"])))
     assert min(changed) > 1e-5  # rad: the option acts, 100 x the programs' disagreement
+
+
+def test_killed_worker_and_client_then_resume_on_the_cluster(cluster, tmp_path):
+    """A Dask run (the CLI as the client of the two-worker cluster) loses a worker process to
+    SIGKILL mid-run, goes on on the other, and is then itself SIGKILLed; the study resumed on the
+    cluster ends with the very bits of an uninterrupted in-process run."""
+    samples = 40
+    path = tmp_path / "w.toml"
+    path.write_text(_toml(samples=samples, chunk=1))
+    store = tmp_path / "w.zarr"
+    progress = store / "_progress"
+
+    def done():
+        return len(list(progress.glob("chunk_*"))) if progress.is_dir() else 0
+
+    def wait_for(n, proc):
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and proc.poll() is None and done() < n:
+            time.sleep(0.002)
+        return done()
+
+    pids = cluster.run(os.getpid)  # {worker address: process id}
+    address = cluster.scheduler.address
+    proc = _cli(
+        "montecarlo", str(path), "--out", str(store), "--no-progress", "--scheduler", address
+    )
+    at_kill = wait_for(3, proc)
+    victim = sorted(pids.values())[0]
+    os.kill(victim, signal.SIGKILL)  # a worker of this test's own cluster
+    after = wait_for(at_kill + 2, proc)  # the run goes on without it
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.read()
+    interrupted = done()
+    assert 3 <= at_kill < after <= interrupted < samples, (at_kill, after, interrupted)
+    assert fs.open_monte_carlo(store).attrs["complete"] == 0
+
+    # The nanny restarts the killed worker; wait for both, then resume on the cluster.
+    cluster.wait_for_workers(2, timeout=120)
+    assert victim not in cluster.run(os.getpid).values()
+    resumed = fs.monte_carlo(_cfg(samples=samples, chunk=1), store, client=cluster).load()
+    assert resumed.attrs["complete"] == 1
+    clean = fs.monte_carlo(_cfg(samples=samples, chunk=1), tmp_path / "clean.zarr").load()
+    _bitwise(resumed, clean, PARAMS + EXACT + SUMMARY_FLOATS + SERIES)
