@@ -346,3 +346,102 @@ def test_dataset_without_config_text(tmp_path):
     xr.testing.assert_identical(back, ds)
     assert np.all(np.isnan(back["jacobi"].values))
     assert plot_trajectory(back, tmp_path / "api.png").read_bytes()[:4] == b"\x89PNG"
+
+
+FIT_TRUTH_TOML = """\
+[booms]
+modes = 1
+tip_mass = {tip_mass}
+log_decrement = 0.03
+
+[attitude]
+angles = [0.02, 0.01, 0.0]
+modal_q = [0.2, 0.05, 0.2, 0.0]
+
+[simulation]
+orbits = 0.01
+saves = 41
+rtol = 1e-9
+atol = 1e-11
+"""
+
+
+@pytest.mark.slow  # ~180 s on two shared cores (simulate, the fit and its Jacobian compile)
+def test_fit_cli_recovers_a_known_tip_mass(tmp_path, capsys):
+    """``flexsat fit`` on noise-free data that ``flexsat simulate`` wrote with tip mass 5 kg,
+    from a guess of 4 kg: exit 0, the JSON's estimate is the known value and the misfit fell."""
+    truth, guess = tmp_path / "truth.toml", tmp_path / "guess.toml"
+    truth.write_text(FIT_TRUTH_TOML.format(tip_mass=5.0))
+    guess.write_text(FIT_TRUTH_TOML.format(tip_mass=4.0))
+    data, out = tmp_path / "data.nc", tmp_path / "fit.json"
+    args = ["simulate", str(truth), "--out", str(data), "--no-plot", "--no-progress"]
+    assert main(args) == 0
+    capsys.readouterr()
+    args = ["fit", str(guess), str(data), "--params", "tip_mass", "--variables", "pitch"]
+    args += ["--sigma", "1e-4", "--out", str(out), "--no-plot", "--max-steps", "40"]
+    assert main(args) == 0, capsys.readouterr().err
+    res = json.loads(out.read_text())
+    tip = res["parameters"]["tip_mass"]
+    assert tip["initial"] == 4.0
+    # Noise-free data of the same model and solver: the truth to the solver's tolerance.
+    np.testing.assert_allclose(tip["estimate"], 5.0, rtol=1e-4)
+    assert res["final_loss"] < 1e-6 * res["initial_loss"]
+    assert "tip_mass" in capsys.readouterr().out
+
+
+DESIGN_CLI_TOML = """\
+[booms]
+modes = 1
+
+[orbit]
+semi_major_axis = 7.4e6
+eccentricity = 0.05
+
+[attitude]
+angles = [0.05, 0.02, 0.03]
+
+[simulation]
+rtol = 1e-8
+atol = 1e-10
+
+[design]
+variables = ["tip_mass"]
+objective = "rms_pointing"
+orbits = 0.05
+saves = 11
+mass_budget = 111.0
+bounds = { tip_mass = [1.0, 8.0] }
+inner_steps = 4
+outer_steps = 2
+"""
+
+
+@pytest.mark.slow  # ~300 s on two shared cores (design value-and-grad, constraints, simulate compile)
+def test_design_cli_success(tmp_path, capsys):
+    """``flexsat design`` on a one-variable table: exit 0; the JSON's objectives are the RMS
+    pointing of ``simulate`` at the initial and optimal tip mass (recomputed from pitch, yaw,
+    roll); the objective fell; the optimum meets the mass budget computed from the masses."""
+    path, out = tmp_path / "d.toml", tmp_path / "d.json"
+    path.write_text(DESIGN_CLI_TOML)
+    assert main(["design", str(path), "--out", str(out), "--no-plot"]) == 0
+    res = json.loads(out.read_text())
+    cfg = load_config(path)
+    m_opt = res["variables"]["tip_mass"]["optimum"]
+    assert 1.0 <= m_opt <= 8.0
+    sat = cfg.satellite
+    mass = float(sat.hub.mass) + 2 * (float(sat.booms.mass) + m_opt)
+    np.testing.assert_allclose(res["total_mass_kg"], mass, rtol=1e-12)
+    assert mass <= 111.0 * (1 + 1e-4)  # the design tolerance
+    import equinox as eqx
+
+    def rms(tip):
+        s = eqx.tree_at(lambda s: s.booms.tip_mass, sat, np.asarray(tip))
+        kw = {"orbits": 0.05, "saves": 11, "rtol": 1e-8, "atol": 1e-10}
+        t = fs.simulate(s, cfg.orbit, cfg.initial, **kw)
+        return float(np.sqrt(np.mean(t.pitch**2 + t.yaw**2 + t.roll**2)))
+
+    m0 = res["variables"]["tip_mass"]["initial"]
+    np.testing.assert_allclose(res["objective_initial"], rms(m0), rtol=1e-6)
+    np.testing.assert_allclose(res["objective_optimum"], rms(m_opt), rtol=1e-6)
+    assert res["objective_optimum"] < res["objective_initial"]
+    assert "objective (rms_pointing)" in capsys.readouterr().out
