@@ -363,10 +363,11 @@ orbits = 0.01
 saves = 41
 rtol = 1e-9
 atol = 1e-11
+solver = "tsit5"
 """
 
 
-@pytest.mark.slow  # ~180 s on two shared cores (simulate, the fit and its Jacobian compile)
+@pytest.mark.slow  # ~55 s on two cores (simulate, the fit and its Jacobian compile; Tsit5 compiles faster)
 def test_fit_cli_recovers_a_known_tip_mass(tmp_path, capsys):
     """``flexsat fit`` on noise-free data that ``flexsat simulate`` wrote with tip mass 5 kg,
     from a guess of 4 kg: exit 0, the JSON's estimate is the known value and the misfit fell."""
@@ -403,6 +404,7 @@ angles = [0.05, 0.02, 0.03]
 [simulation]
 rtol = 1e-8
 atol = 1e-10
+solver = "tsit5"
 
 [design]
 variables = ["tip_mass"]
@@ -416,7 +418,7 @@ outer_steps = 2
 """
 
 
-@pytest.mark.slow  # ~300 s on two shared cores (design value-and-grad, constraints, simulate compile)
+@pytest.mark.slow  # ~55 s on two cores (design value-and-grad, constraints, simulate compile)
 def test_design_cli_success(tmp_path, capsys):
     """``flexsat design`` on a one-variable table: exit 0; the JSON's objectives are the RMS
     pointing of ``simulate`` at the initial and optimal tip mass (recomputed from pitch, yaw,
@@ -436,7 +438,7 @@ def test_design_cli_success(tmp_path, capsys):
 
     def rms(tip):
         s = eqx.tree_at(lambda s: s.booms.tip_mass, sat, np.asarray(tip))
-        kw = {"orbits": 0.05, "saves": 11, "rtol": 1e-8, "atol": 1e-10}
+        kw = {"orbits": 0.05, "saves": 11, "rtol": 1e-8, "atol": 1e-10, "solver": "tsit5"}
         t = fs.simulate(s, cfg.orbit, cfg.initial, **kw)
         return float(np.sqrt(np.mean(t.pitch**2 + t.yaw**2 + t.roll**2)))
 
