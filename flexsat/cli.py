@@ -578,12 +578,22 @@ def _stability_cmd(args) -> int:
         cfg.satellite, cfg.orbit, grid, cfg.orientation, cfg.torque_law, tol=args.tol
     )
     _wrote(save_stability_map(res, args.out))
-    n_stable = int(res.stable.sum())
+    counts = res.counts()
+    n_ok, n_stable = counts.pop("ok"), int(res.stable.sum())
+    masked = sum(counts.values())
+    why = ", ".join(f"{name}: {n}" for name, n in counts.items() if n)
+    zeta = res.min_damping[res.valid]
     print(
-        f"grid         {res.names[0]} x {res.names[1]}: {res.stable.size} points, "
-        f"{n_stable} stable (max Re(lambda) <= {res.tol:g} n)\n"
-        f"least-damped zeta  {np.min(res.min_damping):.4g} .. {np.max(res.min_damping):.4g}\n"
-        f"results      {args.out}"
+        f"grid         {res.names[0]} x {res.names[1]}: {res.stable.size} points: "
+        f"{n_stable} stable, {n_ok - n_stable} unstable, {masked} masked"
+        + (f" ({why})" if masked else "")
+        + f" (stable: max Re(lambda) <= {res.tol:g} n)\n"
+        + (
+            f"least-damped zeta  {np.min(zeta):.4g} .. {np.max(zeta):.4g} (valid points)\n"
+            if zeta.size
+            else "least-damped zeta  none: every point is masked\n"
+        )
+        + f"results      {args.out}"
     )
     if not args.no_plot:
         print(f"plot         {_wrote(plot_stability(res, args.plot))}")

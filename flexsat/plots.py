@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -190,11 +191,14 @@ def plot_monte_carlo(ds, path: str | Path) -> Path:
 def plot_stability(result: StabilityMap, path, title: str | None = None) -> Path:
     """Plot the least-damped mode's damping ratio with the stable region outlined (PNG).
 
-    On a (k1, k3) map the classical rigid-body boundaries are drawn over it (dashed).
+    On a (k1, k3) map the classical rigid-body boundaries are drawn over it (dashed). Masked
+    points (singular, non-physical hub inertia: ``result.status``) are grey and cross-hatched,
+    with a legend entry giving their count.
     """
     from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.patches import Patch
 
-    fig = Figure(figsize=(6.4, 5.2), layout="constrained")
+    fig = Figure(figsize=(6.4, 6.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
     x, y = result.values
@@ -202,11 +206,24 @@ def plot_stability(result: StabilityMap, path, title: str | None = None) -> Path
     finite = z[np.isfinite(z)]
     lo = min(float(finite.min(initial=0.0)), -1e-9)
     hi = max(float(finite.max(initial=0.0)), 1e-9)
-    mesh = ax.pcolormesh(x, y, z.T, shading="nearest", cmap="RdBu", norm=TwoSlopeNorm(0.0, lo, hi))
+    cmap = matplotlib.colormaps["RdBu"].with_extremes(bad="0.75")  # masked points: grey
+    z = np.ma.masked_where(~result.valid | np.isnan(z), z)
+    mesh = ax.pcolormesh(x, y, z.T, shading="nearest", cmap=cmap, norm=TwoSlopeNorm(0.0, lo, hi))
     fig.colorbar(mesh, ax=ax, label="least-damped mode damping ratio")
-    st = result.stable.T.astype(float)
-    ax.contourf(x, y, st, levels=[-0.5, 0.5], colors="none", hatches=["//"])
-    ax.contour(x, y, st, levels=[0.5], colors="k", linewidths=1.2)
+    handles = []
+    valid = result.valid.T
+    if np.any(valid):
+        st = np.ma.masked_where(~valid, result.stable.T.astype(float))
+        if np.any(~st.filled(1.0).astype(bool)):
+            ax.contourf(x, y, st, levels=[-0.5, 0.5], colors="none", hatches=["//"])
+            handles.append(Patch(facecolor="none", hatch="//", label="unstable"))
+        ax.contour(x, y, st, levels=[0.5], colors="k", linewidths=1.2)
+    n_masked = int(np.sum(~valid))
+    if n_masked:
+        ax.contourf(x, y, (~valid).astype(float), levels=[0.5, 1.5], colors="none", hatches=["xx"])
+        counts = {k: v for k, v in result.counts().items() if k != "ok" and v}
+        why = ", ".join(f"{k}: {v}" for k, v in counts.items())
+        handles.append(Patch(facecolor="0.75", hatch="xx", label=f"masked {n_masked} ({why})"))
     for values, set_scale in ((x, ax.set_xscale), (y, ax.set_yscale)):
         v = np.asarray(values)
         if np.all(v > 0) and len(v) > 2 and np.allclose(np.diff(np.log(v)), np.log(v[1] / v[0])):
@@ -218,11 +235,19 @@ def plot_stability(result: StabilityMap, path, title: str | None = None) -> Path
         ax.axvline(0.0, color="g", ls=":", lw=1, label="roll-yaw: k1 k3 = 0")
         kk = np.linspace(-1.0 / 3.0 + 1e-9, -1e-9, 400)
         ax.plot(kk, classical_boundaries(kk), "m--", lw=1, label="DeBra-Delp curve")
-        ax.set_ylim(min(y), max(y))
-        ax.legend(fontsize="small", loc="upper left")
+        dy = (max(y) - min(y)) / max(len(y) - 1, 1) / 2  # whole edge cells (masked rows) shown
+        ax.set_ylim(min(y) - dy, max(y) + dy)
+    if handles or result.names == ("k1", "k3"):
+        ax.legend(
+            handles=ax.get_legend_handles_labels()[0] + handles,
+            fontsize="small",
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.12),
+            ncols=2,
+        )
     ax.set_xlabel(result.names[0])
     ax.set_ylabel(result.names[1])
-    ax.set_title(title or "stability map (hatched: unstable; black: boundary)")
+    ax.set_title(title or "stability map (hatched: unstable; black: boundary; grey: masked)")
     _save(fig, path)
     return Path(path)
 

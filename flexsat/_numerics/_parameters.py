@@ -37,7 +37,8 @@ class PhysicalParameter:
     `name`: the name fit, design, sensitivity and stability maps use (``boom_mass``); `model`:
     which of (satellite, orbit, initial conditions) holds it; `field`: its attribute path there
     (``booms.mass``); `toml`: its key in the configuration (``booms.mass``, the name Monte Carlo
-    dispersions use); `positive`: optimized in log space.
+    dispersions use); `positive`: optimized in log space; `units`: its SI unit (``"1"``:
+    dimensionless), as the files that name it write it.
     """
 
     name: str
@@ -45,6 +46,7 @@ class PhysicalParameter:
     field: str
     toml: str
     positive: bool
+    units: str = "1"
 
     def get(self, model):
         obj = model[_MODEL_INDEX[self.model]]
@@ -64,7 +66,7 @@ REGISTRY: dict[str, PhysicalParameter] = {
     p.name: p
     for p in (
         PhysicalParameter(
-            "log_decrement", "satellite", "booms.log_decrement", "booms.log_decrement", True
+            "log_decrement", "satellite", "booms.log_decrement", "booms.log_decrement", True, "1"
         ),
         PhysicalParameter(
             "bending_stiffness",
@@ -72,34 +74,49 @@ REGISTRY: dict[str, PhysicalParameter] = {
             "booms.bending_stiffness",
             "booms.bending_stiffness",
             True,
+            "N m^2",
         ),
-        PhysicalParameter("tip_mass", "satellite", "booms.tip_mass", "booms.tip_mass", True),
-        PhysicalParameter("boom_mass", "satellite", "booms.mass", "booms.mass", True),
-        PhysicalParameter("length", "satellite", "booms.length", "booms.length", True),
+        PhysicalParameter("tip_mass", "satellite", "booms.tip_mass", "booms.tip_mass", True, "kg"),
+        PhysicalParameter("boom_mass", "satellite", "booms.mass", "booms.mass", True, "kg"),
+        PhysicalParameter("length", "satellite", "booms.length", "booms.length", True, "m"),
         PhysicalParameter(
-            "mount_angle", "satellite", "booms.mount_angle", "booms.mount_angle", False
-        ),
-        PhysicalParameter(
-            "root_offset", "satellite", "booms.root_offset", "booms.root_offset", False
+            "mount_angle", "satellite", "booms.mount_angle", "booms.mount_angle", False, "rad"
         ),
         PhysicalParameter(
-            "root_stiffness", "satellite", "booms.root_stiffness", "booms.root_stiffness", True
+            "root_offset", "satellite", "booms.root_offset", "booms.root_offset", False, "m"
         ),
         PhysicalParameter(
-            "root_damping", "satellite", "booms.root_damping", "booms.root_damping", True
+            "root_stiffness",
+            "satellite",
+            "booms.root_stiffness",
+            "booms.root_stiffness",
+            True,
+            "N m/rad",
         ),
-        PhysicalParameter("hub_mass", "satellite", "hub.mass", "hub.mass", True),
-        PhysicalParameter("hub_inertia", "satellite", "hub.inertia", "hub.inertia", True),
-        PhysicalParameter("mu", "orbit", "mu", "orbit.mu", True),
         PhysicalParameter(
-            "semi_major_axis", "orbit", "semi_major_axis", "orbit.semi_major_axis", True
+            "root_damping",
+            "satellite",
+            "booms.root_damping",
+            "booms.root_damping",
+            True,
+            "N m s/rad",
         ),
-        PhysicalParameter("eccentricity", "orbit", "eccentricity", "orbit.eccentricity", False),
-        PhysicalParameter("true_anomaly", "orbit", "true_anomaly", "orbit.true_anomaly", False),
-        PhysicalParameter("initial_angles", "initial", "angles", "attitude.angles", False),
-        PhysicalParameter("initial_rates", "initial", "rates", "attitude.rates", False),
-        PhysicalParameter("initial_q", "initial", "q", "attitude.modal_q", False),
-        PhysicalParameter("initial_qdot", "initial", "qdot", "attitude.modal_qdot", False),
+        PhysicalParameter("hub_mass", "satellite", "hub.mass", "hub.mass", True, "kg"),
+        PhysicalParameter("hub_inertia", "satellite", "hub.inertia", "hub.inertia", True, "kg m^2"),
+        PhysicalParameter("mu", "orbit", "mu", "orbit.mu", True, "m^3/s^2"),
+        PhysicalParameter(
+            "semi_major_axis", "orbit", "semi_major_axis", "orbit.semi_major_axis", True, "m"
+        ),
+        PhysicalParameter(
+            "eccentricity", "orbit", "eccentricity", "orbit.eccentricity", False, "1"
+        ),
+        PhysicalParameter(
+            "true_anomaly", "orbit", "true_anomaly", "orbit.true_anomaly", False, "rad"
+        ),
+        PhysicalParameter("initial_angles", "initial", "angles", "attitude.angles", False, "rad"),
+        PhysicalParameter("initial_rates", "initial", "rates", "attitude.rates", False, "rad/s"),
+        PhysicalParameter("initial_q", "initial", "q", "attitude.modal_q", False, "m"),
+        PhysicalParameter("initial_qdot", "initial", "qdot", "attitude.modal_qdot", False, "m/s"),
     )
 }
 BY_TOML_KEY: dict[str, PhysicalParameter] = {p.toml: p for p in REGISTRY.values()}

@@ -8,7 +8,12 @@ their eigenvalues lambda are taken (batched LAPACK). Each point gets
 - `max_real_part` = max Re(lambda) (rad/s): > 0 is an exponentially growing motion;
 - `min_damping` = min over the modes of zeta = -Re(lambda) / |lambda|: the least-damped mode's
   damping ratio (negative where unstable);
-- `stable` = max Re(lambda) <= `tol` n, n the orbital rate.
+- `stable` = max Re(lambda) <= `tol` n, n the orbital rate;
+- `status`: ``0`` ``"ok"``; ``1`` ``"singular"`` (k1 k3 = 1: no inertia has those ratios);
+  ``2`` ``"non-physical hub inertia"`` (the point implies a hub inertia that is not positive or
+  breaks the triangle inequality, which ``Hub`` refuses). Masked points (status != 0) are not
+  linearised (a valid point stands in for them in the batch, so no NaN or inf reaches LAPACK);
+  there `stable` is False and `max_real_part`, `min_damping` are NaN.
 
 A rigid, undamped satellite is at best *marginally* stable: its eigenvalues are purely imaginary,
 and in floating point their real parts are ~ eps |A| / |lambda| instead of 0 (up to ~1e-9 n for
@@ -46,7 +51,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._numerics._linear import state_matrix
-from .._numerics._parameters import parse_parameters, set_vector
+from .._numerics._parameters import REGISTRY, parse_parameters, set_vector
 from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
 from .._physics._control import BiasWheel, RateDamping, check_linearisable, component_laws
@@ -57,6 +62,8 @@ from .._physics._satellite import Satellite
 
 CONTROL_PARAMETERS = {"control.rate_gain": RateDamping, "control.wheel_momentum": BiasWheel}
 INERTIA_RATIOS = ("k1", "k3")
+STATUS_NAMES = ("ok", "singular", "non-physical hub inertia")
+OK, SINGULAR, NON_PHYSICAL = 0, 1, 2
 
 _GRID_RE = re.compile(
     r"^\s*([A-Za-z_][\w.]*(?:\[\d+\])?)\s*=\s*([^:]+):([^:]+):(\d+)(?::(lin|log))?\s*$"
@@ -154,7 +161,7 @@ class StabilityMap:
 
     `names` (2,), `values` (two arrays), `max_real_part` (n1, n2) (rad/s), `min_damping`
     (n1, n2), `stable` (n1, n2) bool, `orbital_rate` n (rad/s), `tol` (in units of n),
-    `orientation`.
+    `orientation`, `status` (n1, n2) int8 (codes of ``STATUS_NAMES``; ``valid`` is status 0).
     """
 
     names: tuple
@@ -165,14 +172,30 @@ class StabilityMap:
     orbital_rate: float
     tol: float
     orientation: str
+    status: np.ndarray
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(n1, n2) bool: the points that were linearised (status ``"ok"``)."""
+        return self.status == OK
+
+    def counts(self) -> dict:
+        """``{status name: number of points}`` over the grid, every name included."""
+        return {name: int(np.sum(self.status == code)) for code, name in enumerate(STATUS_NAMES)}
 
     def as_dict(self) -> dict:
+        def nan_to_none(a):  # JSON has no NaN: masked points are null
+            return np.where(np.isnan(a), None, a).tolist()
+
         return {
             "names": list(self.names),
+            "units": [parameter_units(n) for n in self.names],
             "values": [list(map(float, v)) for v in self.values],
-            "max_real_part_rad_s": self.max_real_part.tolist(),
-            "min_damping": self.min_damping.tolist(),
+            "max_real_part_rad_s": nan_to_none(self.max_real_part),
+            "min_damping": nan_to_none(self.min_damping),
             "stable": self.stable.tolist(),
+            "status": self.status.tolist(),
+            "status_names": list(STATUS_NAMES),
             "orbital_rate_rad_s": self.orbital_rate,
             "tol": self.tol,
             "orientation": self.orientation,
@@ -181,24 +204,53 @@ class StabilityMap:
     def to_xarray(self):
         import xarray as xr
 
-        dims = ("p0", "p1")
-        coords = {"p0": np.asarray(self.values[0]), "p1": np.asarray(self.values[1])}
+        dims = tuple(self.names)
+        coords = {
+            name: (name, np.asarray(v), {"units": parameter_units(name), "long_name": name})
+            for name, v in zip(self.names, self.values)
+        }
+        flags = {
+            "flag_values": np.arange(len(STATUS_NAMES), dtype=np.int8),
+            "flag_meanings": " ".join(n.replace(" ", "_") for n in STATUS_NAMES),
+        }
         ds = xr.Dataset(
             {
                 "max_real_part": (dims, self.max_real_part, {"units": "rad/s"}),
                 "min_damping": (dims, self.min_damping, {"units": "1"}),
                 "stable": (dims, self.stable.astype(np.int8)),
+                "status": (dims, self.status.astype(np.int8), flags),
             },
             coords=coords,
             attrs={
-                "p0_name": self.names[0],
-                "p1_name": self.names[1],
                 "orbital_rate_rad_s": self.orbital_rate,
                 "tol": self.tol,
                 "orientation": self.orientation,
             },
         )
         return ds
+
+
+def parameter_units(name: str) -> str:
+    """The SI unit of a grid parameter (``"1"`` for k1, k3), as the NetCDF file writes it."""
+    if name in INERTIA_RATIOS:
+        return "1"
+    if name in CONTROL_PARAMETERS:
+        return "N m s"
+    return REGISTRY[name.split("[")[0]].units
+
+
+def _status(hub_inertia, k1k3):
+    """Codes of ``STATUS_NAMES`` from the implied hub inertias (m, 3) and k1 k3 (m,) (or None)."""
+    j = np.asarray(hub_inertia)
+    with np.errstate(invalid="ignore"):
+        ok = np.all(np.isfinite(j), axis=-1) & np.all(j > 0, axis=-1)
+        for i in range(3):  # the triangle inequality exactly as ``Hub`` checks it
+            ok &= j[:, i] <= j[:, (i + 1) % 3] + j[:, (i + 2) % 3] * (1 + 1e-12)
+    status = np.where(ok, OK, NON_PHYSICAL).astype(np.int8)
+    if k1k3 is not None:
+        # 1 - k1 k3 at round-off from 0: the inertias blow up (or are 0/0)
+        status[np.abs(1.0 - np.asarray(k1k3)) <= 1e-12] = SINGULAR
+    return status
 
 
 def _eig_summary(amats, n_rate):
@@ -244,6 +296,14 @@ def stability_map(
     pts = np.stack([p0.ravel(), p1.ravel()], axis=1)
     orbit = circular_orbit(orbit)
 
+    # The implied hub inertia of every point first (no LAPACK): masked points never reach it.
+    hub = jax.jit(jax.vmap(lambda v: _apply(sat, orbit, law, names, (v[0], v[1]))[0].hub.inertia))
+    k1k3 = None
+    if set(INERTIA_RATIOS) <= set(names):
+        k1k3 = pts[:, names.index("k1")] * pts[:, names.index("k3")]
+    status = _status(hub(jnp.asarray(pts)), k1k3)
+    valid = status == OK
+
     @jax.jit
     def batch(values):
         def one(v):
@@ -253,26 +313,30 @@ def stability_map(
         return jax.vmap(one)(values)
 
     n_rate = float(orbit.mean_motion)
-    max_re, zeta = [], []
-    chunk = max(1, min(int(chunk), len(pts)))
-    for start in range(0, len(pts), chunk):
-        part = pts[start : start + chunk]
+    max_re = np.full(len(pts), np.nan)
+    zeta = np.full(len(pts), np.nan)
+    todo = np.flatnonzero(valid)
+    chunk = max(1, min(int(chunk), len(todo)))
+    for start in range(0, len(todo), chunk):
+        idx = todo[start : start + chunk]
+        part = pts[idx]
         pad = chunk - len(part)
         amats = np.asarray(batch(jnp.asarray(np.concatenate([part, part[-1:].repeat(pad, 0)]))))
-        m, z = _eig_summary(amats[: len(part)], n_rate)
-        max_re.append(m)
-        zeta.append(z)
-    max_re = np.concatenate(max_re).reshape(p0.shape)
-    zeta = np.concatenate(zeta).reshape(p0.shape)
+        max_re[idx], zeta[idx] = _eig_summary(amats[: len(part)], n_rate)
+    max_re = max_re.reshape(p0.shape)
+    zeta = zeta.reshape(p0.shape)
+    with np.errstate(invalid="ignore"):
+        stable = valid.reshape(p0.shape) & (max_re <= tol * n_rate)
     return StabilityMap(
         names=names,
         values=(v0, v1),
         max_real_part=max_re,
         min_damping=zeta,
-        stable=max_re <= tol * n_rate,
+        stable=stable,
         orbital_rate=n_rate,
         tol=float(tol),
         orientation=orientation,
+        status=status.reshape(p0.shape),
     )
 
 
@@ -285,4 +349,11 @@ def classical_boundaries(k1):
     return np.where((k1 > -1.0 / 3.0) & (k1 < 0), k3, np.nan)
 
 
-__all__ = ["StabilityMap", "classical_boundaries", "parse_grid", "stability_map"]
+__all__ = [
+    "STATUS_NAMES",
+    "StabilityMap",
+    "classical_boundaries",
+    "parameter_units",
+    "parse_grid",
+    "stability_map",
+]
