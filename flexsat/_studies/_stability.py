@@ -283,7 +283,8 @@ def stability_map(
     - `tol`: stability tolerance on max Re(lambda), in units of the orbital rate.
     - `chunk`: grid points per vmapped batch.
 
-    **Returns:** a ``StabilityMap``.
+    **Returns:** a ``StabilityMap``; points masked as singular or non-physical (its `status`)
+    are not linearised.
 
     **Raises:** ``ValueError`` for unknown or unsuitable parameter names.
     """
