@@ -30,6 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ._files import abandon, check_outputs
+from ._numerics._interrupts import Terminated
+
 EXIT_OK, EXIT_INTEGRATION, EXIT_USAGE = 0, 1, 2
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
@@ -45,12 +48,6 @@ _WRITTEN: list[str] = []
 def _wrote(path) -> str:
     _WRITTEN.append(str(path))
     return str(path)
-
-
-def _check_outputs(outputs: dict, inputs: dict | None = None) -> None:
-    from ._files import check_outputs
-
-    check_outputs(outputs, inputs)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -202,7 +199,7 @@ def _simulate(args) -> int:
 
     cfg = _config.load_config(args.config)
     out = Path(args.out)
-    _check_outputs(
+    check_outputs(
         {"--out": out, "--plot": None if args.no_plot else args.plot}, {"config": args.config}
     )
     progress = sys.stderr.isatty() if args.progress is None else args.progress
@@ -240,7 +237,7 @@ def _modes(args) -> int:
     from ._numerics._linear import modes
 
     cfg = _config.load_config(args.config)
-    _check_outputs({"--plot": args.plot}, {"config": args.config})
+    check_outputs({"--plot": args.plot}, {"config": args.config})
     from ._physics._control import check_linearisable
 
     law = cfg.torque_law
@@ -285,7 +282,7 @@ def _plot(args) -> int:
     from .plots import plot_trajectory
 
     out = Path(args.out) if args.out else Path(args.results).with_suffix(".png")
-    _check_outputs({"--out": out}, {"results file": args.results})
+    check_outputs({"--out": out}, {"results file": args.results})
     ds = load_results(args.results)
     print(_wrote(plot_trajectory(ds, out)))
     return EXIT_OK
@@ -313,7 +310,7 @@ def _montecarlo(args) -> int:
     if store.exists() and not store.is_dir():
         raise ValueError(f"--out {store}: is a file, not a results store (a Zarr directory)")
     # The store is a folder: check that the folder it goes in exists and takes new files.
-    _check_outputs({"--out": store.parent / f".{store.name}.probe"})
+    check_outputs({"--out": store.parent / f".{store.name}.probe"})
     if cfg.montecarlo is None:
         raise ValueError(f"{args.config}: a Monte Carlo run needs a [montecarlo] table")
     if args.workers is not None and args.scheduler is not None:
@@ -359,7 +356,7 @@ def _report(args) -> int:
     out = None
     if not args.no_plot:
         out = Path(args.plot) if args.plot else Path(str(Path(args.store)).rstrip("/") + ".png")
-        _check_outputs({"--plot": out})
+        check_outputs({"--plot": out})
     ds = open_monte_carlo(args.store)
     try:
         ds = ds.load()
@@ -385,7 +382,7 @@ def _fit_cmd(args) -> int:
     from .plots import plot_fit
 
     cfg = _config.load_config(args.config)
-    _check_outputs(
+    check_outputs(
         {"--out": args.out, "--plot": None if args.no_plot else args.plot},
         {"config": args.config, "data file": args.data},
     )
@@ -449,7 +446,7 @@ def _design_cmd(args) -> int:
     if not cfg.design:
         raise ValueError(f"{args.config}: no [design] table (see `flexsat design --help`)")
     plots = {} if args.no_plot else {"--plot": args.plot, "--libration-plot": args.libration_plot}
-    _check_outputs({"--out": args.out, **plots}, {"config": args.config})
+    check_outputs({"--out": args.out, **plots}, {"config": args.config})
     d = cfg.design
     problem = design_problem(
         cfg.satellite,
@@ -502,7 +499,7 @@ def _sensitivity_cmd(args) -> int:
     from .plots import plot_sensitivity
 
     cfg = _config.load_config(args.config)
-    _check_outputs({"--plot": None if args.no_plot else args.plot}, {"config": args.config})
+    check_outputs({"--plot": None if args.no_plot else args.plot}, {"config": args.config})
     orbits = (
         cfg.orbits if cfg.orbits is not None else cfg.total_duration_s / float(cfg.orbit.period)
     )
@@ -564,7 +561,7 @@ def _stability_cmd(args) -> int:
     from .plots import plot_stability
 
     cfg = _config.load_config(args.config)
-    _check_outputs(
+    check_outputs(
         {"--out": args.out, "--plot": None if args.no_plot else args.plot}, {"config": args.config}
     )
     if len(args.grid) != 2:
@@ -645,8 +642,6 @@ _SIGNALLED: list[int] = []
 
 
 def _on_signal(signum, frame):
-    from ._numerics._monitor import Terminated
-
     _SIGNALLED.append(signum)
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
@@ -685,8 +680,6 @@ def _in_worker_thread(command, args) -> int:
     while worker.is_alive():
         worker.join(0.1)
         if _SIGNALLED:
-            from ._numerics._monitor import Terminated
-
             raise Terminated() if _SIGNALLED[0] == signal.SIGTERM else KeyboardInterrupt()
     if "error" in box:
         raise box["error"]
@@ -697,9 +690,6 @@ def _interrupted(args, err: KeyboardInterrupt) -> int:
     """One line for an interrupted command; then end the process at once (a worker thread may
     be deep inside XLA), leaving no partial output: temporaries are removed, and everything
     finished was written atomically."""
-    from ._files import abandon
-    from ._numerics._monitor import Terminated
-
     abandon()
     terminated = isinstance(err, Terminated) or signal.SIGTERM in _SIGNALLED[:1]
     how = "terminated (SIGTERM)" if terminated else "interrupted (Ctrl-C)"

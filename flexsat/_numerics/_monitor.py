@@ -37,6 +37,8 @@ import numpy as np
 from diffrax import AbstractProgressMeter
 from jax.experimental import io_callback
 
+from ._interrupts import Terminated
+
 # A run is judged only once it has used this share of its budget (and at least MIN_STEPS
 # steps), and stopped only if its projection exceeds the budget by BUDGET_MARGIN: a run whose
 # steps crowd at its start (booms excited at t = 0) projects high early, and must not be
@@ -46,11 +48,6 @@ BUDGET_SHARE, MIN_STEPS, BUDGET_MARGIN = 0.05, 2000, 3.0
 
 class BudgetError(RuntimeError):
     """The integration cannot finish within its step budget (``max_steps``)."""
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where Ctrl-C raises ``KeyboardInterrupt`` (the command line installs a
-    handler raising it; without one, SIGTERM ends the process as usual)."""
 
 
 class _Stop(Exception):
@@ -80,20 +77,17 @@ class HostMonitor:
         self.anomaly_fraction = anomaly_fraction or (lambda p: p)
         self.bar = bar
         self.error: BaseException | None = None
-        self.progress = 0.0
-        self.steps = 0
         self._wakeup: socket.socket | None = None
         self._history: list[tuple[int, float]] = []
 
     def check(self, progress: float, steps: int) -> None:
         """Called every few steps from the compiled run; raises ``_Stop`` to end it."""
         try:
-            self.progress, self.steps = float(progress), int(steps)
             self._poll_signals()
             if self.bar is not None:
-                self.bar.n = round(100.0 * self.progress, 2)
+                self.bar.n = round(100.0 * progress, 2)
                 self.bar.refresh()
-            self._check_budget()
+            self._check_budget(progress, steps)
         except _Stop:
             raise
         except BaseException as err:  # a signal handler that ran here (KeyboardInterrupt ...)
@@ -115,9 +109,8 @@ class HostMonitor:
             if self.error is not None:
                 raise _Stop()
 
-    def _check_budget(self) -> None:
-        steps = self.steps
-        done = self.anomaly_fraction(self.progress)
+    def _check_budget(self, progress: float, steps: int) -> None:
+        done = self.anomaly_fraction(progress)
         self._history.append((steps, done))
         if steps < max(MIN_STEPS, BUDGET_SHARE * self.max_steps):
             return
@@ -130,7 +123,7 @@ class HostMonitor:
         rate = (steps - old_steps) / (done - old_done) if done > old_done else math.inf
         projected = steps + rate * (1.0 - done) if done < 1.0 else steps
         if projected > BUDGET_MARGIN * self.max_steps:
-            t = self.progress * self.duration_s
+            t = progress * self.duration_s
             self.error = BudgetError(
                 f"the run cannot finish within simulation.max_steps = {self.max_steps}: "
                 f"{steps} steps took it to t = {t:.4g} s of {self.duration_s:.4g} s, which "

@@ -453,10 +453,9 @@ def simulate(
             settings,
             torque_law,
             tuple(loads),
-            None,
-            False,
-            False,
-            monitor_id,
+            adjoint=None,
+            progress=False,
+            monitor_id=monitor_id,
         )
         ys = np.asarray(ys)
     finite = np.all(np.isfinite(ys), axis=1)
