@@ -27,6 +27,8 @@ _PUBLIC: dict[str, tuple[str, str | None]] = {
     "linearize": ("._numerics._linear", "linearize"),
     "modes": ("._numerics._linear", "modes"),
     "state_matrix": ("._numerics._linear", "state_matrix"),
+    "LinearModel": ("._numerics._linear_model", "LinearModel"),
+    "linear_model": ("._numerics._linear_model", "linear_model"),
     "PARAMETER_NAMES": ("._numerics._parameters", "PARAMETER_NAMES"),
     "PHYSICAL_PARAMETERS": ("._numerics._parameters", "PHYSICAL_PARAMETERS"),
     "SOLVERS": ("._numerics._settings", "SOLVERS"),

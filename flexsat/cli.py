@@ -1,4 +1,4 @@
-"""The ``flexsat`` command line: simulate, modes, plot, config, montecarlo, report.
+"""The ``flexsat`` command line: simulate, modes, linearize, plot, config, montecarlo, report.
 
 Every subcommand takes an optional TOML configuration (``flexsat.config``; none = the built-in
 default satellite). The CLI enables 64-bit JAX (``jax_enable_x64``) before it builds any array:
@@ -75,6 +75,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("config", nargs="?", help="TOML configuration (default: the built-in one)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", default=None, help="also write a bar chart of the modes (PNG)")
+
+    p = sub.add_parser(
+        "linearize", help="export the linear model (M, D, K, A, B, C, modes) for control design"
+    )
+    p.add_argument("config", nargs="?", help="TOML configuration (default: the built-in one)")
+    p.add_argument(
+        "--out", default="flexsat_linear.npz", help="model file: .npz, .mat (scipy) or .json"
+    )
+    p.add_argument("--grid", type=int, default=21, help="points of s/L for the mode shapes (>= 2)")
 
     p = sub.add_parser("plot", help="plot a results file")
     p.add_argument("results", help="results file written by `flexsat simulate`")
@@ -274,6 +283,58 @@ def _modes(args) -> int:
         "equilibrium tip deflection of boom 1 (m, body axes): " + ", ".join(f"{x:.4g}" for x in tip)
     )
     print("equilibrium: " + ("stable" if result.stable else "UNSTABLE"))
+    return EXIT_OK
+
+
+def _linearize(args) -> int:
+    from . import config as _config
+    from ._numerics._linear_model import linear_model
+    from .io import linear_model_format, save_linear_model
+
+    cfg = _config.load_config(args.config)
+    check_outputs({"--out": args.out}, {"config": args.config})
+    try:
+        linear_model_format(args.out)
+    except ImportError as err:  # .mat without scipy: a one-line usage error, before any work
+        raise ValueError(str(err)) from None
+    if args.grid < 2:
+        raise ValueError(f"--grid = {args.grid}: must be an integer >= 2")
+    if cfg.loads:
+        print(
+            "flexsat: note: the environment loads ("
+            + ", ".join(type(x).__name__ for x in cfg.loads)
+            + ") are forcing, not part of the linearisation; the model is the one without them",
+            file=sys.stderr,
+        )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = linear_model(
+            cfg.satellite,
+            cfg.orbit,
+            cfg.orientation,
+            torque_law=cfg.torque_law,
+            grid_points=args.grid,
+            config_toml=cfg.to_toml(),
+        )
+    _warn_lines(caught)
+    out = _wrote(save_linear_model(model, args.out))
+    n_x, n_u, n_y = model.n_states, model.B.shape[1], model.C.shape[0]
+    controls = ", ".join(model.u_names[3:])
+    print(
+        f"states       {n_x} (2 x {n_x // 2}: dtheta, q, their rates), "
+        f"{len(model.q_names) - 3} modal coordinates\n"
+        f"inputs       {n_u} (3 body torques" + (f"; {controls}" if controls else "") + ")\n"
+        f"outputs      {n_y} (pitch, yaw, roll; 6 tip deflections)\n"
+        + (
+            "closed loop  the [control] law is included in A (A_open without it)\n"
+            if np.any(model.F_control != 0) or controls
+            else ""
+        )
+        + f"stability    {'stable' if model.stable else 'UNSTABLE'} "
+        f"(max Re(lambda) = {model.max_real_part_rad_s:.3e} rad/s, "
+        f"n = {model.orbital_rate_rad_s:.6g} rad/s)\n"
+        f"model        {out} ({model.schema})"
+    )
     return EXIT_OK
 
 
@@ -545,6 +606,7 @@ def _sensitivity_cmd(args) -> int:
 _COMMANDS = {
     "simulate": _simulate,
     "modes": _modes,
+    "linearize": _linearize,
     "plot": _plot,
     "config": _config_cmd,
     "fit": _fit_cmd,

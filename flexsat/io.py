@@ -20,18 +20,31 @@ Layout of a results dataset (dimension ``time``; SI units, radians):
 Dataset attributes: `config_toml` (the full configuration, see ``flexsat.config``),
 `flexsat_version`, `orientation`, `created` (UTC, ISO 8601), `num_steps`, `orbital_period_s`,
 `n_modes`.
+
+Linear models (``flexsat.linear_model``, ``flexsat linearize``; docs/linearize.md):
+``save_linear_model`` writes ``.npz``, ``.mat`` (scipy) or ``.json`` by suffix,
+``load_linear_model`` reads them back.
 """
 
 from __future__ import annotations
 
 import datetime
+import io as io_module
 import json
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
-from ._files import atomic_output, write_text
+from ._files import atomic_output, write_bytes, write_text
+from ._numerics._linear_model import (
+    ARRAYS,
+    NAMES,
+    SCHEMA,
+    UNITS,
+    LinearModel,
+    register_linear_model_writer,
+)
 from ._numerics._simulate import register_dataset_converter
 from ._physics._satellite import boom_geometry
 
@@ -221,7 +234,144 @@ def save_stability_map(result, path: str | Path) -> Path:
     return path
 
 
+# --- linear models -----------------------------------------------------------------------------
+
+LINEAR_MODEL_SUFFIXES = (".npz", ".mat", ".json")
+_TEXT_FIELDS = ("schema", "flexsat_version", "orientation", "config_toml")
+
+
+def linear_model_format(path: str | Path) -> str:
+    """The format of a linear-model file from its suffix: ``.npz``, ``.mat`` or ``.json``.
+
+    **Raises:** ``ValueError`` for another suffix; ``ImportError`` for ``.mat`` without scipy.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix not in LINEAR_MODEL_SUFFIXES:
+        raise ValueError(
+            f"{path}: unknown linear-model format {suffix or '(no suffix)'!r}: "
+            "the file name must end in .npz, .mat or .json"
+        )
+    if suffix == ".mat":
+        try:
+            import scipy.io  # noqa: F401
+        except ImportError:
+            raise ImportError(
+                f"{path}: writing MATLAB .mat files needs scipy: pip install scipy "
+                "(or write .npz or .json)"
+            ) from None
+    return suffix
+
+
+def _complex_json(a: np.ndarray):
+    if np.iscomplexobj(a):
+        return {"real": a.real.tolist(), "imag": a.imag.tolist()}
+    return a.tolist()
+
+
+def linear_model_dict(model: LinearModel) -> dict:
+    """The JSON document of a linear model: every array as nested lists (complex arrays as
+    ``{"real": ..., "imag": ...}``), `units` a dict of array name to unit, the names as lists."""
+    doc = {name: getattr(model, name) for name in _TEXT_FIELDS}
+    doc["stable"] = bool(model.stable)
+    doc.update({name: list(getattr(model, name)) for name in NAMES})
+    doc["units"] = dict(UNITS)
+    doc.update({name: _complex_json(a) for name, a in model.arrays().items()})
+    return doc
+
+
+def save_linear_model(model: LinearModel, path: str | Path) -> Path:
+    """Write a ``LinearModel`` atomically, in the format of `path`'s suffix.
+
+    ``.npz``: one array per field, the names as string arrays, `units` a (k, 2) string array of
+    (array name, unit), the text fields as 0-d strings. ``.mat``: the same variables, names as
+    cell arrays, `units` a struct (field = array name). ``.json``: ``linear_model_dict``.
+
+    **Raises:** as ``linear_model_format``.
+    """
+    path = Path(path)
+    suffix = linear_model_format(path)
+    if suffix == ".json":
+        return write_text(path, json.dumps(linear_model_dict(model)) + "\n")
+    data: dict = dict(model.arrays())
+    data.update({name: np.asarray(getattr(model, name)) for name in _TEXT_FIELDS})
+    data["stable"] = np.asarray(bool(model.stable))
+    buf = io_module.BytesIO()
+    if suffix == ".npz":
+        data.update({name: np.asarray(getattr(model, name), dtype=str) for name in NAMES})
+        data["units"] = np.array(list(UNITS.items()), dtype=str)
+        np.savez(buf, **data)
+    else:
+        import scipy.io
+
+        data.update({name: np.asarray(getattr(model, name), dtype=object) for name in NAMES})
+        data["units"] = dict(UNITS)
+        data["stable"] = np.asarray(int(model.stable))
+        scipy.io.savemat(buf, data, do_compression=True, oned_as="column")
+    return write_bytes(path, buf.getvalue())
+
+
+def _from_json_array(v):
+    if isinstance(v, dict):
+        return np.asarray(v["real"]) + 1j * np.asarray(v["imag"])
+    return np.asarray(v, dtype=float)
+
+
+def load_linear_model(path: str | Path) -> LinearModel:
+    """Read a linear model written by ``save_linear_model`` (any of the three formats).
+
+    **Raises:** ``ValueError`` for an unknown suffix or a file of another schema.
+    """
+    path = Path(path)
+    suffix = linear_model_format(path)
+    if suffix == ".json":
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        arrays = {name: _from_json_array(doc[name]) for name in ARRAYS}
+        text = {name: doc[name] for name in _TEXT_FIELDS}
+        names = {name: tuple(doc[name]) for name in NAMES}
+        stable = bool(doc["stable"])
+    elif suffix == ".npz":
+        with np.load(path, allow_pickle=False) as f:
+            arrays = {name: f[name] for name in ARRAYS}
+            text = {name: str(f[name]) for name in _TEXT_FIELDS}
+            names = {name: tuple(str(x) for x in f[name]) for name in NAMES}
+            stable = bool(f["stable"])
+    else:
+        import scipy.io
+
+        f = scipy.io.loadmat(path, simplify_cells=True)
+        arrays = {name: np.asarray(f[name]) for name in ARRAYS}
+        # MATLAB has no 1-d arrays: the vectors come back as they were saved, columns flattened
+        arrays = {
+            name: a.reshape(-1) if a.ndim == 2 and 1 in a.shape and name not in _MATRICES else a
+            for name, a in arrays.items()
+        }
+        text = {name: str(f[name]) if np.size(f[name]) else "" for name in _TEXT_FIELDS}
+        names = {name: tuple(str(x) for x in np.atleast_1d(f[name])) for name in NAMES}
+        stable = bool(f["stable"])
+    if text["schema"] != SCHEMA:
+        raise ValueError(f"{path}: schema {text['schema']!r} is not {SCHEMA!r}")
+    # an empty B_control (no [control] commands) loses its shape in some formats
+    n_x, n_c = arrays["A"].shape[0], len(names["u_names"]) - 3
+    arrays["B_control"] = np.asarray(arrays["B_control"], float).reshape(n_x, n_c)
+    arrays["orbital_rate_rad_s"] = float(arrays["orbital_rate_rad_s"])
+    arrays["max_real_part_rad_s"] = float(arrays["max_real_part_rad_s"])
+    return LinearModel(**arrays, **names, **text, stable=stable)
+
+
+# The two-dimensional arrays (kept as they are when a .mat file is read back).
+_MATRICES = (
+    "M D D_structural G D_control K K_control A A_open B B_torque B_control F_control C "
+    "eigenvectors"
+).split()
+
+register_linear_model_writer(save_linear_model)
+
+
 __all__ = [
+    "load_linear_model",
+    "linear_model_format",
+    "linear_model_dict",
+    "save_linear_model",
     "load_results",
     "save_results",
     "save_stability_map",
