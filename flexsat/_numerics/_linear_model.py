@@ -354,8 +354,9 @@ def _matrices(sat: Satellite, orbit: Orbit, orientation: str, law, n_inputs: int
     x0 = jnp.concatenate([jnp.zeros(3), eq.q, jnp.zeros(3 + big_n)])
     u0 = jnp.zeros(n_inputs)
     a, b = jax.jacfwd(_field, argnums=(0, 1))(x0, u0, coeffs, circ, eq.quaternion, law)
-    a_open = jax.jacfwd(_field)(x0, jnp.zeros(3), coeffs, circ, eq.quaternion, NoTorque())
     f_control = jax.jacfwd(_law_torque)(x0, coeffs, circ, eq.quaternion, law)
+    # The law's torque enters the field additively, as the input torque does.
+    a_open = a - b[:, :3] @ f_control
     c = jax.jacfwd(_outputs)(x0, coeffs, eq.quaternion, orientation)
     return {
         "A": a,
