@@ -44,7 +44,10 @@ class ReferenceLaw(eqx.Module):
         return -self.gain * (w_rel - self.command) - jnp.cross(state.omega, h) + self.torque
 
 
+# jit-compiled once: op by op, a few calls of these cost seconds
 _field = eqx.filter_jit(fs.vector_field)
+_observables = eqx.filter_jit(fs.observables)
+_mass_matrix = eqx.filter_jit(fs.mass_matrix)
 
 
 class Case(tuple):
@@ -113,7 +116,7 @@ def test_second_order_form(case):
     # M: the model's mass matrix at the equilibrium deflection, symmetric positive definite
     coeffs = case.coeffs
     np.testing.assert_allclose(
-        model.M, np.asarray(fs.mass_matrix(coeffs, jnp.asarray(model.equilibrium_q))), rtol=1e-14
+        model.M, np.asarray(_mass_matrix(coeffs, jnp.asarray(model.equilibrium_q))), rtol=1e-14
     )
     assert np.all(np.linalg.eigvalsh(model.M) > 0)
 
@@ -141,7 +144,8 @@ def test_control_terms_in_closed_form(case):
     _, orbit, _, model = case
     n = np.sqrt(fs.EARTH_MU / A_ORBIT**3)
     np.testing.assert_allclose(model.orbital_rate_rad_s, n, rtol=1e-14)
-    v = np.asarray(fs.dcm_from_quat(jnp.asarray(model.equilibrium_quaternion)))[:, 1]
+    v = model.equilibrium_omega / n  # C z2 (body axes): the equilibrium spins at n about it
+    np.testing.assert_allclose(v @ v, 1.0, rtol=1e-12)
     x2 = np.array([0.0, 1.0, 0.0])
 
     def cross_matrix(a):
@@ -228,7 +232,7 @@ def test_output_matrix_by_finite_differences(case):
         y = y0.copy()
         y[:4] = _quat_mul(y0[:4], _quat_exp(dx[:3]))
         y[7 : 7 + nd - 3] += dx[3:nd]
-        obs = fs.observables(coeffs, jnp.asarray(y)[None])
+        obs = _observables(coeffs, jnp.asarray(y)[None])
         return np.concatenate(
             [[obs[k][0] for k in ("pitch", "yaw", "roll")], np.ravel(obs["tip_deflection"][0])]
         )
