@@ -174,7 +174,10 @@ def linearize(
 ):
     """Equilibrium and linearisation in one call: ``(A, Equilibrium)``, see ``state_matrix``.
 
-    Jit-compiled; differentiable in every parameter of ``sat`` and ``orbit``.
+    Jit-compiled; differentiable in every parameter of ``sat`` and ``orbit``. For the full
+    linear model of control design (M, D, K, B, C, mode shapes, files) see
+    ``flexsat.linear_model``, whose A (in the coordinates (dtheta, q, dtheta', q')) has the same
+    eigenvalues.
     """
     require_x64("linearize")
     return _state_matrix_jit(sat, orbit, orientation, torque_law, tuple(loads))

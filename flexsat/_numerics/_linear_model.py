@@ -50,7 +50,6 @@ from .._physics._checks import require_x64
 from .._physics._coefficients import Coefficients, coefficients
 from .._physics._control import BiasWheel, RateDamping, check_linearisable, component_laws
 from .._physics._dynamics import (
-    NoTorque,
     Params,
     State,
     mass_matrix,

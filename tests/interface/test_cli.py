@@ -260,7 +260,7 @@ BAD_CLI = {
 }
 
 
-@pytest.mark.parametrize("command", ["simulate", "modes", "config"])
+@pytest.mark.parametrize("command", ["simulate", "modes", "linearize", "config"])
 @pytest.mark.parametrize("text, expected", BAD_CLI.values(), ids=BAD_CLI.keys())
 def test_bad_input_in_process(tmp_path, capsys, command, text, expected):
     path = tmp_path / "bad.toml"

@@ -76,6 +76,7 @@ def test_other_commands_check_their_outputs_too(tmp_path, capsys):
     config.write_text(SHORT)
     cases = [
         (["modes", str(config), "--plot", str(config)], "is the config"),
+        (["linearize", str(config), "--out", str(config)], "is the config"),
         (["stability", str(config), "--grid", "k1=0:1:2", "--grid", "k3=0:1:2",
           "--out", str(tmp_path / "m.nc"), "--plot", str(tmp_path / "m.nc")], "is also the --out"),
         (["sensitivity", str(config), "--plot", str(tmp_path)], "is a directory"),
