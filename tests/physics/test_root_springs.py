@@ -10,7 +10,11 @@ References written here, independently of ``flexsat._spring_modes``:
 - the hinged rigid boom in a circular orbit (hub inert and fixed in the orbital frame), derived
   from the Hill potential -3/2 n^2 x_radial^2 + 1/2 n^2 x_normal^2 about a hinge at height R1:
   in-plane omega^2 = 3 n^2 (1 + R1 S1 / S2), out-of-plane omega^2 = n^2 (4 + 3 R1 S1 / S2),
-  S1 = int x dm = L (m1 / 2 + m2), S2 = int x^2 dm = L^2 (m1 / 3 + m2).
+  S1 = int x dm = L (m1 / 2 + m2), S2 = int x^2 dm = L^2 (m1 / 3 + m2);
+- a free hub of realistic mass and inertia with two rigid bars (uniform rods plus tip masses)
+  hinged at the roots on rotational springs (``hinged_reference_eigenvalues``): its Lagrangian
+  is written from the positions of point masses about the system's centre of mass, in the
+  orbiting frame with Hill's tidal potential (or in free space), and linearised by autodiff.
 """
 
 import warnings
@@ -228,10 +232,13 @@ def test_clamped_default_unchanged():
     c0 = fs.coefficients(sat)
     c1 = fs.coefficients(satellite(1e9, n_modes=2, hub_mass=100.0))
     assert np.all(np.asarray(c0.root_slope) == 0.0)
-    # O(1 / kappa) = 3e-9 relative: the spring family contains the clamped family as its limit.
-    for name in ("a", "theta2", "g1"):
-        np.testing.assert_allclose(getattr(c1, name), getattr(c0, name), rtol=0, atol=1e-6)
-    np.testing.assert_allclose(c1.k, c0.k, rtol=1e-6, atol=1e-9)
+    # The spring family contains the clamped family as its limit: root slopes O(1 / kappa),
+    # kappa = k_r L / EJ = 3e9. Measured, relative to each tensor's largest entry: 1.0e-12 (a,
+    # g1: second order in the slope), 6.6e-10 (theta2), 1.3e-9 (k, which has the spring term
+    # k_r phi'(0)^2 / L^2 ~ 1 / kappa). Bound: 5e-9 of the largest entry.
+    for name in ("a", "theta2", "g1", "k"):
+        ref = np.asarray(getattr(c0, name))
+        np.testing.assert_allclose(getattr(c1, name), ref, rtol=0, atol=5e-9 * np.max(np.abs(ref)))
 
 
 def test_config_keys_and_errors():
@@ -249,3 +256,129 @@ def test_config_keys_and_errors():
         parse_config({"booms": {"root_damping": 0.1}})
     with pytest.raises(ValueError, match=r"booms\.root_stiffness must be a scalar or \[in-plane"):
         parse_config({"booms": {"root_stiffness": [1.0, 2.0, 3.0]}})
+
+
+# --- a free hub: rigid bars hinged on the root springs -----------------------------------------
+
+HUB_MASS, HUB_J = 100.0, np.array([10.0, 12.0, 8.0])  # the default satellite's hub
+HINGE_K = np.array([0.8, 2.0])  # N m/rad [in-plane, out-of-plane]
+
+
+def _rotation(theta):
+    """exp([theta x]) by its series to fourth order: exact through the second order in theta,
+    which is all a linearisation about theta = 0 sees."""
+    s = jnp.array(
+        [[0.0, -theta[2], theta[1]], [theta[2], 0.0, -theta[0]], [-theta[1], theta[0], 0.0]]
+    )
+    r, term = jnp.eye(3), jnp.eye(3)
+    for k in range(1, 5):
+        term = term @ s / k
+        r = r + term
+    return r
+
+
+def _hinged_lagrangian(z, n_rate, roots, axes, inplane):
+    """L = T - V of the hub and the two hinged bars at z = (coordinates (7), rates (7)); see
+    ``hinged_reference_eigenvalues``."""
+    x, w = np.polynomial.legendre.leggauss(24)
+    dist = np.concatenate([0.5 * (x + 1) * L, [L]])
+    mass = np.concatenate([M1 / 2 * w, [M2]])
+    normal = jnp.array([0.0, 1.0, 0.0])
+    masses = np.concatenate([[HUB_MASS], mass, mass])
+    frame_rate = jnp.stack([0.0, n_rate, 0.0])
+
+    def positions(coords):
+        hinge = coords[3:]
+        pts = [jnp.zeros((1, 3))]
+        for b in range(2):
+            d = axes[b] + hinge[2 * b] * inplane[b] + hinge[2 * b + 1] * normal
+            pts.append(roots[b] + dist[:, None] * (d / jnp.linalg.norm(d)))
+        pts = jnp.concatenate(pts)
+        pts = pts - masses @ pts / masses.sum()
+        return pts @ _rotation(coords[:3]).T
+
+    coords, rates = z[:7], z[7:]
+    xs, xd = jax.jvp(positions, (coords,), (rates,))
+    r, rd = jax.jvp(_rotation, (coords[:3],), (rates[:3],))
+    wrel = r.T @ rd
+    w_hub = jnp.stack([wrel[2, 1], wrel[0, 2], wrel[1, 0]]) + r.T @ frame_rate
+    kinetic = 0.5 * masses @ jnp.sum((xd + jnp.cross(frame_rate, xs)) ** 2, axis=1)
+    kinetic += 0.5 * w_hub @ (HUB_J * w_hub)
+    k = r[2]  # the radial unit vector z3 in body axes
+    tidal = -0.5 * n_rate**2 * masses @ (3 * xs[:, 2] ** 2 - jnp.sum(xs**2, axis=1))
+    tidal += 0.5 * n_rate**2 * (3 * k @ (HUB_J * k) - HUB_J.sum())
+    hinge = coords[3:]
+    spring = 0.5 * (HINGE_K[0] * (hinge[0] ** 2 + hinge[2] ** 2))
+    spring += 0.5 * (HINGE_K[1] * (hinge[1] ** 2 + hinge[3] ** 2))
+    return kinetic - tidal - spring
+
+
+# One compiled program for every orbit and geometry (they are arguments, not constants);
+# forward over forward compiles about 3x faster than jax.hessian's reverse mode here.
+_hinged_hessian = jax.jit(jax.jacfwd(jax.jacfwd(_hinged_lagrangian)))
+
+
+def hinged_reference_eigenvalues(n_rate, g, r2, r1=0.5):
+    """Eigenvalues of the linearised hub + two hinged rigid bars, about the along-track
+    relative equilibrium (n_rate > 0) or rest in free space (n_rate ~ 0).
+
+    Coordinates: the hub's rotation vector theta (body axes = orbital axes at 0) and per boom b
+    the hinge angles (a_b in plane, c_b out of plane), the bar's direction
+    d_b = normalize(e_b + a_b t_b + c_b x2). Point masses: the hub (at the body origin), each
+    rod by 24 Gauss points, the tip; positions about the system's centre of mass (the hub's
+    translation follows from it), rotated into the orbital frame, which turns at n_rate about
+    z2. T = 1/2 sum m |x' + Omega x x|^2 + 1/2 w_hub.J w_hub; V = Hill's tidal potential
+    -n^2 / 2 sum m (3 x_3^2 - |x|^2) (the hub's own inertia by MacCullagh's
+    n^2 / 2 (3 k.J k - tr J)) plus 1/2 k_r (a^2 + c^2) per boom and plane.
+    Linearised: M q'' + (C - C^T) q' - K q = 0 with M, C, K the blocks of the Hessian of L.
+    """
+    sg, cg = np.sin(g), np.cos(g)
+    roots = jnp.array([[-r2, 0.0, r1], [-r2, 0.0, -r1]])
+    axes = jnp.array([[-sg, 0.0, cg], [-sg, 0.0, -cg]])
+    inplane = jnp.array([[cg, 0.0, sg], [-cg, 0.0, sg]])
+    h = np.asarray(_hinged_hessian(jnp.zeros(14), jnp.asarray(n_rate), roots, axes, inplane))
+    stiff, cross, mass_matrix = h[:7, :7], h[7:, :7], h[7:, 7:]
+    a = np.block(
+        [
+            [np.zeros((7, 7)), np.eye(7)],
+            [np.linalg.solve(mass_matrix, stiff), -np.linalg.solve(mass_matrix, cross - cross.T)],
+        ]
+    )
+    return np.linalg.eigvals(a)
+
+
+def _hinged_flexsat(n_rate, ej, g, r2):
+    """flexsat's frequencies (rad/s, ascending) of the satellite of the hinged reference."""
+    hub = fs.Hub(HUB_MASS, HUB_J)
+    booms = fs.Booms(L, M1, M2, ej, g, [r2, 0.5], 0.0, 2, root_stiffness=HINGE_K)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # neutral attitude modes in free space
+        return fs.modes(fs.Satellite(hub, booms), orbit_with_rate(n_rate)).frequencies_rad_s
+
+
+@pytest.mark.parametrize(
+    "n_rate, g, r2",
+    [(1e-9, 0.2, 0.3), (float(np.sqrt(3.986004418e14 / 7178137.0**3)), 0.0, 0.0)],
+    ids=["free space, swept and offset booms", "800 km orbit"],
+)
+def test_free_hub_on_soft_root_springs_against_hinged_rigid_bars(n_rate, g, r2):
+    # Stiff booms (EJ >= 1e5 N m^2) on soft root springs (0.8 and 2 N m/rad): rigid bars on
+    # hinges, coupled to a free 100 kg hub (its rotation, and its recoil through the centre of
+    # mass). In free space the 4 hinge modes (the symmetric ones recoil the hub, the
+    # antisymmetric ones turn it); in orbit also the 3 librations, coupled with them. The beam
+    # on its spring approaches the bar as kappa = k_r L / EJ -> 0 (error ~ kappa), so the
+    # agreement improves tenfold per decade of EJ: measured 5.3e-5, 5.3e-6, 5.3e-7 relative
+    # at EJ = 1e5, 1e6, 1e7 (both cases; the librations in orbit agree to better than 1e-8).
+    lam = hinged_reference_eigenvalues(n_rate, g, r2)
+    assert np.max(np.abs(lam.real)) < 1e-9 * np.max(np.abs(lam))  # conservative, stable
+    ref = np.sort(lam[lam.imag > 1e-7].imag)
+    count = 4 if n_rate < 1e-6 else 7
+    assert len(ref) == count
+    errors = []
+    for ej in (1e5, 1e6, 1e7):
+        got = _hinged_flexsat(n_rate, ej, g, r2)
+        got = got[3:7] if n_rate < 1e-6 else got[:7]
+        errors.append(np.max(np.abs(got / ref - 1)))
+    assert errors[-1] < 1e-6
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 8) & (ratios < 12)), errors  # the O(kappa) law, so a true limit
