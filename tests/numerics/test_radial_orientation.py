@@ -23,7 +23,9 @@ mass for a radial (in-plane) deflection u and -n^2 w for a normal (out-of-plane)
 proportional to the mass distribution, tip mass included, so the clamped-free-tip modes stay the
 exact eigenfunctions and every eigenvalue shifts exactly: omega^2 = omega_c^2 - 3 n^2 in plane,
 omega_c^2 + n^2 out of plane, omega_c = lam^2 sqrt(EJ / (m1 L^3)). (Coriolis forces of a
-transverse motion act along the boom or vanish: second order for an inextensible bar.)
+transverse motion act along the boom or vanish: second order for an inextensible bar.) Roots
+offset radially by R2 put the booms in a uniform in-plane load 3 n^2 (-R2) per unit mass: the
+cantilever's static tip deflection w L^4 / 8EJ + P L^3 / 3EJ.
 """
 
 import warnings
@@ -160,3 +162,26 @@ def test_along_track_boom_frequencies_in_the_tidal_field(rate_factor):
         np.testing.assert_allclose(got[sel], np.repeat(expected, 2), rtol=1e-8)
     # The shift is resolved: the first in-plane pair is 1.7% (21%) below the plain cantilever.
     assert got[0] < (1 - 1e-2) * clamped[0]
+
+
+def test_radially_offset_booms_bow_under_the_tidal_load():
+    # Roots offset radially (R2 = 0.5 m: the boom axes at x1 = z3 = -R2 from the centre of
+    # mass of a 1e12 kg hub): Hill's radial field 3 n^2 x_r loads each boom transversely, in
+    # plane, uniformly: w = 3 n^2 (-R2) m1 / L per unit length and P = 3 n^2 (-R2) m2 at the
+    # tip, so both tips move along x1 (towards the Earth) by the cantilever's
+    # w L^4 / 8EJ + P L^3 / 3EJ, a bow that leaves the attitude nominal. The closed form omits
+    # the field's own stiffness -3 n^2 m u (relative 3 n^2 / omega_1^2 = 3.3e-5 at EJ = 500,
+    # omega_1 ~ 300 n) and the two-mode truncation (< 3e-7: the departure scales as 1 / EJ,
+    # 3.67e-5 at EJ = 500, 3.47e-6 at 5000). Tolerance 1e-4.
+    L, m1, m2, r2, ej = 15.0, 0.3, 5.0, 0.5, 500.0
+    hub = fs.Hub(1e12, [1.2e12, 1.5e12, 1e12])
+    sat = fs.Satellite(hub, fs.Booms(L, m1, m2, ej, 0.0, [r2, 0.5], 0.0, 2))
+    eq = _modes(sat, fs.Orbit()).equilibrium
+    tips = np.asarray(eq.tip_deflection)
+    expected = -3 * N_RATE**2 * r2 * (m1 * L**3 / (8 * ej) + m2 * L**3 / (3 * ej))
+    np.testing.assert_allclose(tips[:, 0], expected, rtol=1e-4)
+    # No out-of-plane part; along the boom only the foreshortening, second order (~u^2 / L).
+    assert np.max(np.abs(tips[:, 1])) < 1e-15
+    assert np.max(np.abs(tips[:, 2])) < 10 * expected**2 / L
+    nominal = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    np.testing.assert_allclose(np.asarray(fs.dcm_from_quat(eq.quaternion)), nominal, atol=1e-12)
