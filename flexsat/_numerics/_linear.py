@@ -215,7 +215,14 @@ class Modes(eqx.Module):
 
     `frequencies_rad_s`, `damping_ratios`, `labels`, `eigenvalues` (complex, one per mode),
     `shares` (mode, group) fraction of each mode's displacement in each ``_GROUPS`` entry,
-    `stable` (no eigenvalue with Re > 1e-6 n), `equilibrium`, `orbital_rate_rad_s`.
+    `stable` (no eigenvalue with Re > 1e-6 n), `equilibrium`, `orbital_rate_rad_s`,
+    `vectors` (state, mode) the eigenvectors in x = (dtheta, w, q, q', aux), `coordinates` the
+    names of the displacement part (dtheta, q) of x, `boom_shapes` (mode, boom, plane, s) the
+    bending displacement of each boom along ``shape_s`` (s = x / L, root 0 to tip 1).
+
+    Modes are numbered from 1 in the order of these arrays (``mode_name``). A real eigenvalue
+    (no oscillation) is a mode too: its "frequency" |lambda| is a rate, not a frequency, and
+    ``is_real`` marks it; ``rates_1_s`` is Re(lambda) (growth > 0, decay < 0) for every mode.
     """
 
     frequencies_rad_s: np.ndarray
@@ -227,9 +234,48 @@ class Modes(eqx.Module):
     equilibrium: Equilibrium
     orbital_rate_rad_s: float
     max_real_part: float
+    vectors: np.ndarray | None = None
+    coordinates: tuple = ()
+    boom_shapes: np.ndarray | None = None
+    shape_s: np.ndarray | None = None
+
+    @property
+    def is_real(self) -> np.ndarray:
+        """True for the modes of a real eigenvalue (a growth or decay, no oscillation)."""
+        lam = np.asarray(self.eigenvalues)
+        scale = max(float(np.abs(lam).max(initial=0.0)), float(self.orbital_rate_rad_s))
+        return np.abs(lam.imag) <= 1e-9 * scale
+
+    @property
+    def rates_1_s(self) -> np.ndarray:
+        """Re(lambda) of each mode (1/s): > 0 grows, < 0 decays."""
+        return np.asarray(self.eigenvalues).real
+
+    def mode_name(self, number: int) -> str:
+        """``"frequency[k] (label)"`` of mode k, counted from 1 as in the ``modes`` table.
+
+        **Raises:** ``ValueError`` naming the range for k outside 1 .. number of modes.
+        """
+        count = len(self.labels)
+        if not 1 <= int(number) <= count:
+            raise ValueError(
+                f"mode {number}: out of range; modes are numbered 1 to {count} "
+                f"(frequency[1] .. frequency[{count}])"
+            )
+        return f"frequency[{int(number)}] ({self.labels[int(number) - 1]})"
+
+    def describe(self, i: int) -> str:
+        """How mode `i` (0-based position) reads in a table: a frequency with its damping, or,
+        for a real eigenvalue, ``"unstable (growth 1/s)"`` / ``"decaying (1/s)"``."""
+        lam = complex(self.eigenvalues[i])
+        if self.is_real[i]:
+            kind = "unstable (growth" if lam.real > 0 else "non-oscillatory (decay"
+            return f"{kind} {abs(lam.real):.6g} 1/s)"
+        return f"{self.frequencies_rad_s[i]:.6g} rad/s, zeta {self.damping_ratios[i]:.3g}"
 
     def as_dict(self):
-        return {
+        real = self.is_real
+        out = {
             "frequencies_rad_s": [float(x) for x in self.frequencies_rad_s],
             "damping_ratios": [float(x) for x in self.damping_ratios],
             "labels": list(self.labels),
@@ -243,6 +289,74 @@ class Modes(eqx.Module):
             "eigenvalues_real": [float(x) for x in np.real(self.eigenvalues)],
             "eigenvalues_imag": [float(x) for x in np.imag(self.eigenvalues)],
         }
+        modes = []
+        for i, lab in enumerate(self.labels):
+            lam = complex(self.eigenvalues[i])
+            entry = {
+                "number": i + 1,
+                "name": f"frequency[{i + 1}]",
+                "label": lab,
+                "kind": ("unstable" if lam.real > 0 else "decaying") if real[i] else "oscillatory",
+                "frequency_rad_s": None if real[i] else float(self.frequencies_rad_s[i]),
+                "damping_ratio": None if real[i] else float(self.damping_ratios[i]),
+                "growth_rate_1_s": float(lam.real),
+                "eigenvalue": [lam.real, lam.imag],
+            }
+            if self.vectors is not None:
+                v = np.asarray(self.vectors[:, i])
+                entry["shape"] = {
+                    name: [float(v[k].real), float(v[k].imag)]
+                    for name, k in zip(self.coordinates, _displacement_index(self.coordinates))
+                }
+            if self.boom_shapes is not None:
+                entry["boom_shapes"] = {
+                    f"boom{b + 1}_{plane}": [float(x) for x in self.boom_shapes[i, b, p]]
+                    for b in range(2)
+                    for p, plane in enumerate(("in_plane", "out_of_plane"))
+                }
+            modes.append(entry)
+        out["modes"] = modes
+        if self.shape_s is not None:
+            out["shape_s"] = [float(x) for x in self.shape_s]
+        out["units"] = {
+            "frequencies_rad_s": "rad/s",
+            "damping_ratios": "1",
+            "max_real_part_rad_s": "1/s",
+            "orbital_rate_rad_s": "rad/s",
+            "equilibrium_tip_deflection_m": "m",
+            "equilibrium_modal_q_m": "m",
+            "eigenvalues_real": "1/s",
+            "eigenvalues_imag": "rad/s",
+            "modes.frequency_rad_s": "rad/s",
+            "modes.growth_rate_1_s": "1/s",
+            "modes.eigenvalue": "[1/s, rad/s]",
+            "modes.shape": "[re, im] of the eigenvector, scaled so that its largest displacement "
+            "component is 1: rad (theta_*) or m (q_*)",
+            "modes.boom_shapes": "m, on the same scale as modes.shape, at the shape_s stations",
+            "shape_s": "1 (s = x / L, root 0, tip 1)",
+        }
+        return out
+
+
+def _displacement_index(coordinates) -> list[int]:
+    """Indices in x = (dtheta, w, q, q', aux) of the displacement coordinates (dtheta, q)."""
+    big_n = len(coordinates) - 3
+    return [0, 1, 2, *range(6, 6 + big_n)]
+
+
+def _coordinate_names(n: int) -> tuple:
+    names = ["theta_x1", "theta_x2", "theta_x3"]
+    for boom in (1, 2):
+        for plane in ("in_plane", "out_of_plane"):
+            names += [f"q_boom{boom}_{plane}_{k}" for k in range(1, n + 1)]
+    return tuple(names)
+
+
+def _normalize_shape(vec, big_n):
+    """Scale an eigenvector so that its largest displacement component is 1 (real)."""
+    disp = np.concatenate([vec[:3], vec[6 : 6 + big_n]])
+    k = int(np.argmax(np.abs(disp)))
+    return vec / disp[k] if abs(disp[k]) > 0 else vec
 
 
 def modes(
@@ -290,6 +404,15 @@ def modes(
         lab, sh = _label(vec_k[:, i], np.asarray(coeffs.theta0), amat_boom, n)
         labels.append(lab)
         shares.append(sh)
+    big_n = 4 * n
+    vectors = np.stack([_normalize_shape(vec_k[:, i], big_n) for i in order], axis=1)
+    samples = coeffs.shapes
+    shape_s = np.concatenate([[0.0], np.asarray(samples.nodes), [1.0]])
+    phi = np.concatenate(
+        [np.zeros((2, n, 1)), np.asarray(samples.phi), np.asarray(samples.tip)[:, :, None]], axis=2
+    )  # (plane, mode, s): zero deflection at the root (clamped or hinged on a spring)
+    qb = vectors[6 : 6 + big_n].T.reshape(-1, 2, 2, n)  # mode, boom, plane, k
+    boom_shapes = np.real(np.einsum("mbpk,pks->mbps", qb, phi))
     max_re = float(lam.real.max())
     stable = bool(max_re <= 1e-6 * n_rate)
     if not stable:
@@ -307,4 +430,8 @@ def modes(
         equilibrium=eq,
         orbital_rate_rad_s=n_rate,
         max_real_part=max_re,
+        vectors=vectors,
+        coordinates=_coordinate_names(n),
+        boom_shapes=boom_shapes,
+        shape_s=shape_s,
     )

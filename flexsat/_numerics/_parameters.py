@@ -226,6 +226,12 @@ def parse_parameters(names, model) -> list[Parameter]:
     return out
 
 
+def unit_of(label: str) -> str:
+    """The SI unit of a parameter label (``"hub_inertia[1]"`` -> ``"kg m^2"``; ``"1"``:
+    dimensionless), from ``REGISTRY``."""
+    return REGISTRY[label.split("[")[0].strip()].units
+
+
 def labels(params: list[Parameter]) -> list[str]:
     return [lab for p in params for lab in p.labels]
 
@@ -350,6 +356,7 @@ def model_tuple(sat: Satellite, orbit, ic: InitialConditions | None):
 
 
 __all__ = [
+    "unit_of",
     "PARAMETER_NAMES",
     "PHYSICAL_PARAMETERS",
     "Parameter",

@@ -1,7 +1,8 @@
 """Sensitivities: Jacobians of model outputs with respect to the physical parameters.
 
 Outputs: ``frequencies`` (the 3 + 4n natural frequencies about the relative equilibrium,
-ascending, rad/s), ``tip_deflection`` (the equilibrium tip deflection of boom 1, (3,), m),
+ascending, rad/s; labelled ``frequency[1]`` .. ``frequency[3 + 4n]``, numbered from 1 as in the
+``modes`` table), ``tip_deflection`` (the equilibrium tip deflection of boom 1, (3,), m),
 ``rms_pointing`` (the RMS of pitch, yaw and roll over a run, rad). Parameters: the names of
 ``flexsat._parameters.PHYSICAL_PARAMETERS`` (or any registry name). Each Jacobian is reported raw
 (dy/dp, SI) and normalized, d ln y / d ln p = (p / y) dy/dp (NaN where p or y is zero).
@@ -19,6 +20,8 @@ differentiated again with respect to the parameters.
 from __future__ import annotations
 
 import dataclasses
+import re
+import warnings
 
 import diffrax
 import equinox as eqx
@@ -34,6 +37,7 @@ from .._numerics._parameters import (
     model_tuple,
     parse_parameters,
     set_vector,
+    unit_of,
 )
 from .._numerics._settings import SolverSettings, resolve_settings
 from .._numerics._simulate import solve
@@ -95,13 +99,36 @@ def rms_pointing(
     return jnp.where(result == diffrax.RESULTS.successful, val, jnp.nan)
 
 
+_OUTPUT_UNITS = {"frequency": "rad/s", "tip_deflection": "m", "rms_pointing": "rad"}
+_FREQUENCY_RE = re.compile(r"^\s*frequency\s*\[\s*(-?\d+)\s*\]")
+_WARNED_NUMBERING: list[bool] = []
+
+
+def ratio_units(num: str, den: str) -> str:
+    """The unit of num / den as text: ``"rad/s"`` / ``"kg"`` -> ``"rad/s/kg"``, ``"m"`` / ``"m"``
+    -> ``"1"``; a compound denominator in parentheses (``"rad/s/(N m^2)"``)."""
+    if den == "1":
+        return num
+    if num == den:
+        return "1"
+    den_text = f"({den})" if (" " in den or "/" in den) else den
+    return f"1/{den_text}" if num == "1" else f"{num}/{den_text}"
+
+
 @dataclasses.dataclass(frozen=True)
 class Sensitivity:
     """Jacobian of outputs by parameters.
 
     `output_labels` (Y,), `parameter_labels` (P,), `values` (Y,) outputs, `parameters` (P,)
     their values, `jacobian` (Y, P) raw dy/dp (SI), `normalized` (Y, P) d ln y / d ln p,
-    `mode` (``"forward"`` or ``"reverse"``).
+    `mode` (``"forward"`` or ``"reverse"``), `output_names` (Y,) the labels with the mode's name
+    (``"frequency[4] (in-plane symmetric bending)"``), `output_units` (Y,), `parameter_units`
+    (P,) SI units (``"1"``: dimensionless).
+
+    Numbering: the frequencies are ``frequency[1]`` .. ``frequency[3 + 4n]``, counted from 1 in
+    the order of the ``modes`` table (ascending), so ``frequency[k]`` is the mode numbered k
+    there. (flexsat 0.1.0 counted from 0: its ``frequency[3]`` is this
+    ``frequency[4]``.)
     """
 
     output_labels: list
@@ -111,21 +138,101 @@ class Sensitivity:
     jacobian: np.ndarray
     normalized: np.ndarray
     mode: str
+    output_names: list | None = None
+    output_units: list | None = None
+    parameter_units: list | None = None
+
+    def index(self, output: str | int) -> int:
+        """The row of an output: a label (``"frequency[4]"``, 1-based as the ``modes`` table;
+        ``"frequency[4] (label)"`` is accepted too) or an int (the 0-based Python position).
+
+        **Raises:** ``ValueError`` for an unknown label or an index out of range, naming the
+        range.
+        """
+        n_freq = sum(lab.startswith("frequency[") for lab in self.output_labels)
+        if isinstance(output, (int, np.integer)):
+            if not -len(self.output_labels) <= int(output) < len(self.output_labels):
+                raise ValueError(
+                    f"output index {output}: out of range 0 .. {len(self.output_labels) - 1}"
+                )
+            return int(output)
+        text = str(output).strip()
+        m = _FREQUENCY_RE.match(text)
+        if m is not None:
+            k = int(m.group(1))
+            if n_freq == 0:
+                raise ValueError(f"{text!r}: no frequencies among the outputs")
+            if not 1 <= k <= n_freq:
+                raise ValueError(
+                    f"{text!r}: mode index out of range; the modes are numbered from 1, as in "
+                    f"the modes table: frequency[1] .. frequency[{n_freq}]"
+                )
+            return self.output_labels.index(f"frequency[{k}]")
+        if text in self.output_labels:
+            return self.output_labels.index(text)
+        raise ValueError(f"{text!r}: not an output ({', '.join(self.output_labels)})")
+
+    def name(self, output: str | int) -> str:
+        """The label of an output with its mode's name, e.g.
+        ``"frequency[4] (in-plane symmetric bending)"``."""
+        i = self.index(output)
+        return (self.output_names or self.output_labels)[i]
 
     def ranked(self, output: str | int = 0) -> list[tuple[str, float, float]]:
-        """(parameter, normalized, raw) for one output, by decreasing |normalized|."""
-        i = self.output_labels.index(output) if isinstance(output, str) else int(output)
+        """(parameter, normalized, raw) for one output, by decreasing |normalized|.
+
+        `output`: a label, ``"frequency[k]"`` counted from 1 as in the ``modes`` table, or an int,
+        the 0-based position in ``output_labels`` (unchanged). A ``"frequency[k]"`` string warns
+        once (``FutureWarning``) that the numbering now counts from 1 (in flexsat 0.1.0 it meant
+        the mode k + 1).
+        """
+        if isinstance(output, str) and _FREQUENCY_RE.match(output) and not _WARNED_NUMBERING:
+            _WARNED_NUMBERING.append(True)
+            warnings.warn(
+                f"Sensitivity.ranked({output!r}): frequencies are numbered from 1, as in the "
+                "modes table (flexsat 0.1.0 counted from 0): "
+                f"{output!r} is {self.name(output)!r}",
+                FutureWarning,
+                stacklevel=2,
+            )
+        i = self.index(output)
         rows = list(zip(self.parameter_labels, self.normalized[i], self.jacobian[i]))
         return sorted(rows, key=lambda r: -np.nan_to_num(abs(r[1]), nan=-1.0))
 
     def as_dict(self) -> dict:
+        out_units = self.output_units or ["?"] * len(self.output_labels)
+        par_units = self.parameter_units or ["?"] * len(self.parameter_labels)
         return {
             "outputs": {lab: float(v) for lab, v in zip(self.output_labels, self.values)},
             "parameters": {lab: float(v) for lab, v in zip(self.parameter_labels, self.parameters)},
             "jacobian": np.asarray(self.jacobian).tolist(),
             "normalized": np.where(np.isfinite(self.normalized), self.normalized, None).tolist(),
             "mode": self.mode,
+            "output_labels": list(self.output_labels),
+            "output_names": list(self.output_names or self.output_labels),
+            "parameter_labels": list(self.parameter_labels),
+            "units": {
+                "outputs": dict(zip(self.output_labels, out_units)),
+                "parameters": dict(zip(self.parameter_labels, par_units)),
+                # jacobian[i][j] = d outputs[i] / d parameters[j], in these units
+                "jacobian": [[ratio_units(u, v) for v in par_units] for u in out_units],
+                "normalized": "1",
+            },
         }
+
+
+def _frequency_labels(sat, orbit, orientation, count: int) -> list[str]:
+    """The ``modes`` labels of the frequencies in ``natural_frequencies``' order (oscillatory
+    modes ascending, then any real eigenvalues)."""
+    from .._numerics._linear import modes
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # an unstable or elliptic case warns in modes
+        m = modes(sat, circular_orbit(orbit), orientation)
+    real = m.is_real
+    labs = [lab for lab, r in zip(m.labels, real) if not r]
+    labs += [f"{lab}, real root" for lab, r in zip(m.labels, real) if r]
+    return (labs + ["?"] * count)[:count]
 
 
 def _output_function(outputs, model, orientation, ts, settings, forward):
@@ -198,14 +305,22 @@ def sensitivity(
     prm = parse_parameters(params, model)
     theta = get_vector(model, prm)
     n = sat.n_modes
-    out_labels = []
+    out_labels, out_names = [], []
     for out in outputs:
         if out == "frequencies":
-            out_labels += [f"frequency[{i}]" for i in range(3 + 4 * n)]
+            count = 3 + 4 * n
+            labs = [f"frequency[{i}]" for i in range(1, count + 1)]  # from 1, as modes
+            mode_labels = _frequency_labels(sat, orbit, model[2].orientation, count)
+            out_labels += labs
+            out_names += [f"{lab} ({m})" for lab, m in zip(labs, mode_labels)]
         elif out == "tip_deflection":
-            out_labels += [f"tip_deflection[{a}]" for a in ("x1", "x2", "x3")]
+            labs = [f"tip_deflection[{a}]" for a in ("x1", "x2", "x3")]
+            out_labels += labs
+            out_names += [f"{lab} (boom 1, equilibrium, body axes)" for lab in labs]
         else:
             out_labels.append("rms_pointing")
+            out_names.append("rms_pointing (RMS of pitch, yaw, roll over the run)")
+    out_units = [_OUTPUT_UNITS[lab.split("[")[0]] for lab in out_labels]
     if mode is None:
         mode = "forward" if len(out_labels) >= theta.shape[0] else "reverse"
     if mode not in ("forward", "reverse"):
@@ -226,7 +341,11 @@ def sensitivity(
     with np.errstate(divide="ignore", invalid="ignore"):
         norm = jac * p[None, :] / y[:, None]
     norm = np.where((p[None, :] != 0) & (y[:, None] != 0), norm, np.nan)
-    return Sensitivity(out_labels, labels(prm), y, p, jac, norm, mode)
+    par_labels = labels(prm)
+    par_units = [unit_of(lab) for lab in par_labels]
+    return Sensitivity(
+        out_labels, par_labels, y, p, jac, norm, mode, out_names, out_units, par_units
+    )
 
 
 __all__ = ["OUTPUTS", "Sensitivity", "natural_frequencies", "rms_pointing", "sensitivity"]

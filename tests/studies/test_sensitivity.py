@@ -1,5 +1,7 @@
 """Sensitivities (flexsat.sensitivity): finite differences and the signs of known physics."""
 
+import json
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -31,7 +33,7 @@ def test_frequencies_match_modes(sens):
 
 def test_first_bending_frequency_physics(sens):
     _, s = sens
-    rows = {lab: (n, raw) for lab, n, raw in s.ranked("frequency[3]")}
+    rows = {lab: (n, raw) for lab, n, raw in s.ranked(3)}  # position 3: frequency[4]
     # rises with EJ; for a cantilever with a tip mass omega ~ sqrt(EJ / (m2 L^3)): exponents
     # 1/2, -1/2 (less the boom's own mass share) and -3/2; the gravity-gradient stiffening
     # lowers the EJ exponent slightly below 1/2.
@@ -71,6 +73,44 @@ def test_sensitivity_matches_central_differences(sens):
     np.testing.assert_allclose(s.normalized[3, 7], s.jacobian[3, 7] * 5.0 / s.values[3])
 
 
+def test_frequencies_are_numbered_as_the_modes_table(sens):
+    """frequency[k] is the mode numbered k in the ``modes`` table (from 1), named by its label;
+    out-of-range k is an error naming the range; "frequency[k]" strings warn of the change."""
+    sat, s = sens
+    m = fs.modes(sat, ORBIT)
+    assert s.output_labels[:7] == [f"frequency[{k}]" for k in range(1, 8)]
+    for k in range(1, 8):
+        i = s.index(f"frequency[{k}]")
+        np.testing.assert_allclose(s.values[i], m.frequencies_rad_s[k - 1], rtol=1e-10)
+        assert s.name(f"frequency[{k}]") == f"frequency[{k}] ({m.labels[k - 1]})"
+        assert s.index(f"frequency[{k}] ({m.labels[k - 1]})") == i  # the full name is accepted
+    assert s.index(3) == 3  # an int stays a 0-based position
+    for bad in ("frequency[0]", "frequency[8]"):
+        with pytest.raises(ValueError, match=r"frequency\[1\] \.\. frequency\[7\]"):
+            s.index(bad)
+    from flexsat._studies import _sensitivity
+
+    _sensitivity._WARNED_NUMBERING.clear()
+    with pytest.warns(FutureWarning, match="numbered from 1"):
+        rows = s.ranked("frequency[4]")
+    assert [r[0] for r in rows] == [r[0] for r in s.ranked(3)]
+
+
+def test_sensitivity_units(sens):
+    """Units per output and parameter; the raw Jacobian's are their ratio; normalized is 1."""
+    _, s = sens
+    units = s.as_dict()["units"]
+    assert units["outputs"]["frequency[1]"] == "rad/s"
+    assert units["outputs"]["tip_deflection[x1]"] == "m"
+    assert units["parameters"]["bending_stiffness"] == "N m^2"
+    assert units["parameters"]["hub_inertia[1]"] == "kg m^2"
+    i, j = s.index("frequency[4]"), s.parameter_labels.index("bending_stiffness")
+    assert units["jacobian"][i][j] == "rad/s/(N m^2)"
+    i, j = s.index("tip_deflection[x1]"), s.parameter_labels.index("length")
+    assert units["jacobian"][i][j] == "1"  # m / m
+    assert units["normalized"] == "1"
+
+
 def test_unknown_names():
     sat = default_like(n_modes=1)
     with pytest.raises(ValueError, match="unknown output"):
@@ -88,10 +128,20 @@ def test_sensitivity_cli(tmp_path, capsys):
     argv = ["sensitivity", str(cfg), "--outputs", "frequencies,tip_deflection", "--plot", str(png)]
     assert main(argv) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith("frequency[3]")
+    # the default: the first bending mode, named as in the modes table (numbered from 1)
+    assert out[0].startswith("frequency[4] (") and "bending" in out[0].split("=")[0]
+    assert "rad/s" in out[0]
     ranked = [line.split()[0] for line in out[2:] if line.strip() and not line.startswith("plot")]
     assert len(ranked) == 14
     assert ranked[0] == "length"  # omega ~ L^-3/2 dominates
     assert png.stat().st_size > 0
+    assert main([*argv, "--rank", "frequency[8]", "--no-plot"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("flexsat: error: --rank") and "frequency[1] .. frequency[7]" in err
+    assert main([*argv, "--rank", "frequency[2]", "--json", "--no-plot"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["schema"] == "flexsat-sensitivity-1" and doc["flexsat_version"] == fs.__version__
+    assert doc["ranked_by"] == "frequency[2]" and doc["units"]["normalized"] == "1"
+    assert doc["output_names"][1].startswith("frequency[2] (")
     assert main(["sensitivity", str(cfg), "--outputs", "speed"]) == 2
     assert "unknown output" in capsys.readouterr().err
