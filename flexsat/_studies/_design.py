@@ -41,6 +41,7 @@ from .._numerics._parameters import (
     model_tuple,
     parse_parameters,
     set_vector,
+    unit_of,
 )
 from .._numerics._settings import SolverSettings, resolve_settings
 from .._numerics._simulate import solve
@@ -51,6 +52,7 @@ from ._optim import optimizer_by_name, optimizer_step
 from ._sensitivity import natural_frequencies
 
 OBJECTIVES = ("rms_pointing", "peak_pointing", "tip_deflection")
+_OBJECTIVE_UNITS = {"rms_pointing": "rad", "peak_pointing": "rad", "tip_deflection": "m"}
 DESIGN_VARIABLES = ("length", "tip_mass", "bending_stiffness", "mount_angle")
 
 
@@ -219,8 +221,13 @@ class DesignResult:
     message: str
     model: tuple
     total_mass: float
+    active_bounds: list = dataclasses.field(default_factory=list)
+    projected_gradient: float = float("nan")
+    objective_name: str = ""
+    violation_initial: float = 0.0
 
     def as_dict(self) -> dict:
+        obj_unit = _OBJECTIVE_UNITS.get(self.objective_name, "?")
         return {
             "variables": {
                 lab: {"initial": float(a), "optimum": float(b)}
@@ -234,10 +241,69 @@ class DesignResult:
             },
             "active": list(self.active),
             "total_mass_kg": self.total_mass,
+            "active_bounds": list(self.active_bounds),
+            "projected_gradient": self.projected_gradient,
             "history": [float(h) for h in self.history],
+            "violation_history": [float(v) for v in self.violation_history],
             "converged": self.converged,
             "message": self.message,
+            "objective": self.objective_name,
+            "units": {
+                "variables": {lab: unit_of(lab) for lab in self.labels},
+                "objective_initial": obj_unit,
+                "objective_optimum": obj_unit,
+                "constraints.g": "1 (normalized: <= 0 feasible)",
+                "constraints.multiplier": "1",
+                "total_mass_kg": "kg",
+                "history": "1 (objective / objective_initial)",
+                "violation_history": "1 (max normalized g, 0 when feasible)",
+                "projected_gradient": "1 (max over variables of |dL/dx| x scale, L normalized)",
+            },
         }
+
+
+def projected_gradient(
+    transform, z, grad_z, x, bounds, labs, near: float = 1e-3, pinned: float = 1e-2
+):
+    """The stationarity measure of a bounded design point and the bounds it sits on.
+
+    The optimizer works in the transformed space z (log and logistic maps), where the gradient
+    of the (augmented) Lagrangian vanishes at a bound whatever the physics wants; so the gradient
+    is taken back to the physical variables, dL/dx = (dL/dz) / (dx/dz), and projected: a
+    component that pushes a variable out through a bound it sits on (within `near` of the
+    bound's span) is zeroed. A variable within `pinned` of a bound's span that the gradient
+    pushes out through it counts as on the bound too: the logistic map slows the iterates as
+    they approach it, so they stall short of it. The measure is max_i |dL/dx_i| s_i, with s_i
+    the span of the
+    bounds (or |x_i| unbounded), so it is the change of L (normalized by the start's objective)
+    across the allowed range.
+
+    **Returns:** `(measure, on_bounds)`, `on_bounds` e.g. ``["length >= 5", "tip_mass >= 0.5"]``.
+    """
+    dxdz = np.asarray(jax.jvp(transform.to_physical, (z,), (jnp.ones_like(z),))[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gx = np.where(np.abs(dxdz) > 0, grad_z / dxdz, 0.0)
+    gx = np.where(np.isfinite(gx), gx, 0.0)
+    scale = np.maximum(np.abs(x), 1e-12)
+    on_bounds = []
+    for i, lab in enumerate(labs):
+        for key, (lo, hi) in (bounds or {}).items():
+            if key != lab:
+                continue
+            span = (hi - lo) if lo is not None and hi is not None else abs(x[i])
+            scale[i] = span
+            # Descent goes along -dL/dx: out through the lower bound when dL/dx > 0.
+            d_lo = x[i] - lo if lo is not None else np.inf
+            d_hi = hi - x[i] if hi is not None else np.inf
+            at_lo = d_lo <= near * span or (d_lo <= pinned * span and gx[i] > 0)
+            at_hi = d_hi <= near * span or (d_hi <= pinned * span and gx[i] < 0)
+            if at_lo and gx[i] >= 0:
+                on_bounds.append(f"{lab} >= {lo:g}")
+                gx[i] = 0.0
+            elif at_hi and gx[i] <= 0:
+                on_bounds.append(f"{lab} <= {hi:g}")
+                gx[i] = 0.0
+    return float(np.max(np.abs(gx) * scale, initial=0.0)), on_bounds
 
 
 def design(
@@ -250,22 +316,27 @@ def design(
     outer_steps: int = 8,
     rho: float = 10.0,
     tol: float = 1e-4,
+    gtol: float = 1e-3,
 ) -> DesignResult:
     """Solve a ``DesignProblem`` by the augmented Lagrangian (see the module docstring).
 
     **Arguments:** `bounds` {variable: (lo, hi)}; `optimizer` ``"lbfgs"`` or ``"adam"``;
     `inner_steps` iterations per subproblem; `outer_steps` multiplier updates; `rho` the initial
-    penalty; `tol` feasibility (max g) and stationarity (relative change of x) tolerance.
+    penalty; `tol` feasibility (max g) and step (relative change of x) tolerance; `gtol` the
+    stationarity tolerance on the projected gradient (``projected_gradient``).
 
-    **Returns:** a ``DesignResult`` (``converged = False`` with a message if the tolerances were
-    not met; the last feasible-most point is returned).
+    **Returns:** a ``DesignResult``: ``converged`` only when the point is feasible, the steps
+    have stalled and the projected gradient of the Lagrangian is below `gtol` (a point on its
+    bounds is stationary when the gradient only pushes it further out; those bounds are listed
+    in ``active_bounds``, in ``active`` and in the message). Otherwise ``converged = False`` with
+    a message; the last feasible-most point is returned.
     """
     require_x64("design")
     x0 = np.asarray(get_vector(problem.base, problem.params))
     transform = make_transform(problem.params, x0, bounds)
     opt = optimizer_by_name(optimizer, float(learning_rate))
     is_lbfgs = optimizer == "lbfgs"
-    f0_val, _ = _evaluate(problem, jnp.asarray(x0))
+    f0_val, g0 = _evaluate(problem, jnp.asarray(x0))
     f0 = float(f0_val)
     if not np.isfinite(f0) or f0 <= 0:
         raise ValueError(f"design: the objective at the start is {f0}; cannot normalize by it")
@@ -277,6 +348,9 @@ def design(
     converged, message = False, f"outer_steps = {outer_steps} reached"
     prev_x = x0
     prev_viol = np.inf
+    grad = jnp.zeros_like(z)
+    pg = np.inf
+    on_bounds: list = []
     for _ in range(int(outer_steps)):
         state = opt.init(z)
         for _ in range(int(inner_steps)):
@@ -306,8 +380,17 @@ def design(
         x_np = np.asarray(x)
         step = float(np.max(np.abs(x_np - prev_x) / np.maximum(np.abs(prev_x), 1e-12)))
         prev_x = x_np
+        pg, on_bounds = projected_gradient(
+            transform, z, np.asarray(grad), np.asarray(x), bounds, labels(problem.params)
+        )
         if viol <= tol and step <= tol:
-            converged, message = True, "feasible and stationary"
+            if pg <= gtol:
+                converged, message = True, "feasible and stationary (projected gradient)"
+            else:
+                message = (
+                    f"the steps stalled, but the projected gradient {pg:.3g} > {gtol:g}: "
+                    "not a stationary point"
+                )
             break
         if viol > 0.25 * prev_viol:
             rho_v *= 4.0
@@ -318,15 +401,9 @@ def design(
     lam = np.asarray(lam)
     labs = labels(problem.params)
     active = [n for n, gi, li in zip(problem.constraint_names, g, lam) if li > 0 or gi > -tol]
-    # Bounds hit within 0.1 % of their span.
-    for lab, xi, p_ in zip(labs, np.asarray(x), range(len(labs))):
-        for key, (lo, hi) in (bounds or {}).items():
-            if key == lab:
-                span = (hi - lo) if lo is not None and hi is not None else abs(xi)
-                if lo is not None and xi - lo <= 1e-3 * span:
-                    active.append(f"{lab} >= {lo:g}")
-                if hi is not None and hi - xi <= 1e-3 * span:
-                    active.append(f"{lab} <= {hi:g}")
+    active += [b for b in on_bounds if b not in active]
+    if on_bounds:
+        message += "; on bounds: " + ", ".join(on_bounds)
     model = problem.model(x)
     return DesignResult(
         labels=labs,
@@ -344,6 +421,10 @@ def design(
         message=message,
         model=model,
         total_mass=float(model[0].total_mass),
+        active_bounds=on_bounds,
+        projected_gradient=float(pg),
+        objective_name=problem.objective_name,
+        violation_initial=float(np.max(np.asarray(g0), initial=0.0)),
     )
 
 
@@ -358,6 +439,7 @@ __all__ = [
     "DESIGN_VARIABLES",
     "OBJECTIVES",
     "DesignProblem",
+    "projected_gradient",
     "DesignResult",
     "design",
     "design_problem",

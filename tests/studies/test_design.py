@@ -125,6 +125,78 @@ def test_design_reaches_grid_optimum_within_budget(problem):
     assert res.converged, res.message
 
 
+def test_projected_gradient_sees_the_bounds():
+    """At a bound the gradient in the optimizer's (logistic) space vanishes whatever the physics
+    wants: the measure takes it back to the variables and zeroes only the components that push
+    out through a bound the point sits on."""
+    from flexsat._numerics._parameters import make_transform, parse_parameters
+    from flexsat._studies._design import projected_gradient
+
+    model = (default_like(n_modes=1), fs.Orbit(), IC)
+    params = parse_parameters(["length", "tip_mass"], model)
+    bounds = {"length": (5.0, 25.0), "tip_mass": (0.5, 10.0)}
+    tr = make_transform(params, np.array([15.0, 5.0]), bounds)
+    labs = ["length", "tip_mass"]
+
+    def at(x, grad_x):  # the z-space gradient the optimizer would see for dL/dx = grad_x
+        z = tr.to_internal(jax.numpy.asarray(x))
+        dxdz = jax.jvp(tr.to_physical, (z,), (jax.numpy.ones_like(z),))[1]
+        grad_z = np.asarray(grad_x) * np.asarray(dxdz)
+        return projected_gradient(tr, z, grad_z, np.asarray(x), bounds, labs)
+
+    # the corner (5 m, 0.5 kg) with the gradient pushing both lower: stationary, on both bounds
+    pg, on = at([5.0 + 1e-4, 0.5 + 1e-5], [0.3, 0.2])
+    assert pg == 0.0 and on == ["length >= 5", "tip_mass >= 0.5"]
+    # the same point with the length gradient pointing inside: not stationary (0.3 x span 20 m)
+    pg, on = at([5.0 + 1e-4, 0.5 + 1e-5], [-0.3, 0.2])
+    np.testing.assert_allclose(pg, 0.3 * 20.0, rtol=1e-6)
+    assert on == ["tip_mass >= 0.5"]
+    # an interior point: the plain gradient, scaled by the spans
+    pg, on = at([15.0, 5.0], [1e-3, -2e-3])
+    np.testing.assert_allclose(pg, max(1e-3 * 20.0, 2e-3 * 9.5), rtol=1e-6)
+    assert on == []
+
+
+def test_design_convergence_figure_has_labels():
+    """Objective and constraint violation per iteration (0: the start), labelled, the bounds
+    the optimum sits on named."""
+    import types
+
+    from flexsat.plots import design_convergence_figure
+
+    res = types.SimpleNamespace(
+        history=[0.8, 0.7],
+        violation_history=[0.01, 0.0],
+        violation_initial=0.0,
+        objective_name="rms_pointing",
+        active_bounds=["length >= 5"],
+    )
+    fig = design_convergence_figure(res)
+    ax_f, ax_g = fig.axes
+    (line,) = ax_f.get_lines()
+    np.testing.assert_array_equal(line.get_xdata(), [0, 1, 2])
+    np.testing.assert_array_equal(line.get_ydata(), [1.0, 0.8, 0.7])
+    assert "objective" in ax_f.get_ylabel() and "rms_pointing" in ax_f.get_ylabel()
+    assert "constraint violation" in ax_g.get_ylabel()
+    assert ax_g.get_xlabel().startswith("outer iteration")
+    assert "length >= 5" in ax_f.get_title()
+
+
+@pytest.mark.slow  # ~40 s on two cores: the fixture's augmented Lagrangian compiles
+def test_design_on_a_bound_says_so(problem):
+    """More tip mass lowers the libration here, so with tip_mass <= 5.05 kg (the mass budget
+    allows 5.2) the optimum is that bound: the result names it, and it is stationary only on
+    the projected gradient."""
+    res = fs.design(problem, bounds={"tip_mass": (3.0, 5.05)}, inner_steps=10, outer_steps=4)
+    (m_opt,) = res.optimum
+    assert m_opt > 5.0
+    assert res.active_bounds == ["tip_mass <= 5.05"]
+    assert "tip_mass <= 5.05" in res.active and "on bounds: tip_mass <= 5.05" in res.message
+    d = res.as_dict()
+    assert d["active_bounds"] == ["tip_mass <= 5.05"]
+    assert d["units"]["variables"]["tip_mass"] == "kg"
+
+
 def test_bad_design_input():
     sat = default_like(n_modes=1)
     with pytest.raises(ValueError, match="design.objective"):
