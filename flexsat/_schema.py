@@ -53,6 +53,8 @@ true_anomaly = 0.0              # initial true anomaly nu0 (rad)
 inclination = 0.0               # i (rad), in [0, pi]; with raan and arg_perigee only the environment models use it
 raan = 0.0                      # right ascension of the ascending node (rad)
 arg_perigee = 0.0               # argument of perigee (rad)
+# epoch = "2026-03-20T12:00:00Z" # UTC time of t = 0 (ISO 8601 string, Z or +00:00); omit for none:
+#                               # the results then carry no UTC time (time_utc)
 
 [attitude]
 orientation = "along_track"     # nominal attitude: "along_track" (x3 = local vertical) or "radial" (x1 = local vertical)
@@ -98,6 +100,7 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "inclination": "number",
         "raan": "number",
         "arg_perigee": "number",
+        "epoch": "str",
     },
     "attitude": {
         "orientation": "str",

@@ -15,6 +15,7 @@ ranges to the ``__check_init__`` of ``flexsat.Hub``, ``Booms``, ``Orbit`` and
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -71,6 +72,12 @@ class Config:
         return self.initial.orientation
 
     @property
+    def epoch(self) -> datetime.datetime | None:
+        """The UTC time of t = 0 (``[orbit] epoch``), or ``None`` when not given."""
+        text = self.raw["orbit"].get("epoch")
+        return None if text is None else parse_epoch(text)
+
+    @property
     def total_duration_s(self) -> float:
         """The run length in seconds."""
         if self.duration_s is not None:
@@ -93,6 +100,22 @@ class Config:
         """The full configuration (defaults filled in) as TOML text; parses back to this one."""
         header = "# flexsat configuration (SI units, radians); see `flexsat config --default`\n\n"
         return header + tomli_w.dumps(self.raw)
+
+
+def parse_epoch(text: str, name: str = "orbit.epoch") -> datetime.datetime:
+    """The UTC epoch of ``[orbit] epoch``: an ISO 8601 date and time in UTC (``Z`` or
+    ``+00:00``), e.g. ``"2026-03-20T12:00:00Z"``, as an aware ``datetime``.
+
+    **Raises:** ``ValueError`` (one line naming the field) for text that is not such a time.
+    """
+    example = "e.g. 2026-03-20T12:00:00Z"
+    try:
+        when = datetime.datetime.fromisoformat(str(text).strip())
+    except ValueError:
+        raise ValueError(f"{name} = {text!r}: not an ISO 8601 date and time ({example})") from None
+    if when.tzinfo is None or when.utcoffset() != datetime.timedelta(0):
+        raise ValueError(f"{name} = {text!r}: must be in UTC, ending in Z or +00:00 ({example})")
+    return when.astimezone(datetime.UTC)
 
 
 def parse_config(data: dict) -> Config:
@@ -147,6 +170,8 @@ def parse_config(data: dict) -> Config:
         orientation=att["orientation"],
     )
     initial_state(satellite, orbit, initial)  # checks the lengths of modal_q, modal_qdot
+    if "epoch" in orb:
+        parse_epoch(orb["epoch"])
 
     orbits, duration = sim.get("orbits"), sim.get("duration")
     run_length_s(orbit, duration_s=duration, orbits=orbits, saves=sim["saves"])
@@ -251,6 +276,7 @@ def config_from_models(
 __all__ = [
     "DEFAULT_TOML",
     "DESIGN_TOML_EXAMPLE",
+    "parse_epoch",
     "Config",
     "config_from_models",
     "load_config",

@@ -15,11 +15,20 @@ Layout of a results dataset (dimension ``time``; SI units, radians):
   an integral; `true_anomaly` (time) (rad);
 - `boom_root`, `boom_axis`, `boom_inplane` (boom, body_axis): the undeformed boom geometry;
 - `thermal_curvature` (time, boom, bending_plane) (1/m), only with a ``[thermal]`` table: the
-  booms' thermal curvatures (``flexsat._thermal``).
+  booms' thermal curvatures (``flexsat._thermal``);
+- `position_eci`, `velocity_eci` (time, eci_axis): the centre of mass on its Keplerian orbit in
+  the Earth-centred inertial frame of the orbit elements (m, m/s; attribute `inertial_frame`);
+- `quaternion_eci` (time, quaternion_component): scalar first, ECI frame to body (the same
+  convention as `quaternion`: ``dcm_from_quat(q)`` is C_eci, v_body = C_eci v_eci);
+- `time_utc` (time), only with ``[orbit] epoch``: the UTC time, written as CF time (``seconds
+  since EPOCH``), read back by xarray as ``datetime64``.
 
-Dataset attributes: `config_toml` (the full configuration, see ``flexsat.config``),
-`flexsat_version`, `orientation`, `created` (UTC, ISO 8601), `num_steps`, `orbital_period_s`,
-`n_modes`.
+CF-1.10: every variable has `long_name`, every numeric one `units` (``"1"``: dimensionless);
+`time_utc` has `standard_name` ``time``. `time` itself stays in seconds from the start (``s``).
+
+Dataset attributes: `Conventions` (``CF-1.10``), `config_toml` (the full configuration, see
+``flexsat.config``), `flexsat_version`, `orientation`, `created` (UTC, ISO 8601), `num_steps`,
+`orbital_period_s`, `n_modes`, `inertial_frame`, `epoch` (only with ``[orbit] epoch``).
 """
 
 from __future__ import annotations
@@ -33,6 +42,7 @@ import xarray as xr
 
 from ._files import atomic_output, write_text
 from ._numerics._simulate import register_dataset_converter
+from ._physics._attitude import quat_from_dcm
 from ._physics._satellite import boom_geometry
 
 ENGINE = "h5netcdf"
@@ -104,7 +114,11 @@ def trajectory_to_dataset(traj) -> xr.Dataset:
     ):
         data_vars[name] = (("boom", "body_axis"), value, {"units": units, "long_name": long_name})
     coords = {
-        "time": ("time", time, {"units": "s", "long_name": "time since the start of the run"}),
+        "time": (
+            "time",
+            time,
+            {"units": "s", "long_name": "time since the start of the run", "axis": "T"},
+        ),
         "quaternion_component": ("quaternion_component", ["q0", "q1", "q2", "q3"]),
         "body_axis": ("body_axis", ["x1", "x2", "x3"]),
         "orbital_axis": ("orbital_axis", ["z1", "z2", "z3"]),
@@ -132,7 +146,20 @@ def trajectory_to_dataset(traj) -> xr.Dataset:
     data_vars.update(_aux_variables(traj, config_toml))
     if "thermal_curvature" in data_vars:
         coords["bending_plane"] = ("bending_plane", ["in-plane", "out-of-plane"])
+    data_vars.update(_inertial_variables(traj))
+    coords["eci_axis"] = ("eci_axis", ["X", "Y", "Z"])
+    epoch = _epoch_of(config_toml)
+    if epoch is not None:
+        stamp = epoch.strftime("%Y-%m-%dT%H:%M:%SZ") if not epoch.microsecond else epoch.isoformat()
+        base = np.datetime64(epoch.replace(tzinfo=None), "ns")
+        coords["time_utc"] = (
+            "time",
+            base + np.round(time * 1e9).astype("timedelta64[ns]"),
+            {"standard_name": "time", "long_name": f"UTC time (epoch {stamp} + time)"},
+        )
+    _label_coordinates(coords)
     attrs = {
+        "Conventions": "CF-1.10",
         "title": "flexsat simulation results",
         "config_toml": config_toml,
         "flexsat_version": _version(),
@@ -141,8 +168,104 @@ def trajectory_to_dataset(traj) -> xr.Dataset:
         "num_steps": int(traj.num_steps),
         "orbital_period_s": float(traj.orbit.period),
         "n_modes": n,
+        "inertial_frame": INERTIAL_FRAME,
     }
-    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+    if epoch is not None:
+        attrs["epoch"] = stamp
+    ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)
+    if epoch is not None:
+        ds["time_utc"].encoding.update({"units": f"seconds since {stamp}", "dtype": "float64"})
+    return ds
+
+
+INERTIAL_FRAME = (
+    "Earth-centred inertial (ECI) axes X, Y, Z of the orbit elements: the orbit's perifocal "
+    "frame rotated by R3(-raan) R1(-inclination) R3(-arg_perigee) ([orbit] inclination, raan, "
+    "arg_perigee); Z is the pole of the reference plane, X the direction the ascending node's "
+    "longitude (raan) is measured from. With the default elements (all 0) it is the perifocal "
+    "frame: X to perigee, Z along the orbit normal"
+)
+
+
+def _inertial_variables(traj) -> dict:
+    """The centre of mass's inertial position and velocity (the Keplerian orbit at the saved true
+    anomalies, ``Orbit.frame``) and the body's attitude relative to the inertial frame."""
+    import jax
+
+    nu = np.asarray(traj.true_anomaly, dtype=float)
+    r, v, z = (np.asarray(a, dtype=float) for a in jax.vmap(traj.orbit.frame)(nu))
+    # v_body = C v_orbital and v_orbital = z^T v_eci, so C_eci = C z^T (body axes i, ECI axes J).
+    c_eci = np.einsum("tij,tJj->tiJ", np.asarray(traj.dcm, dtype=float), z)
+    quat = np.stack([quat_from_dcm(c) for c in c_eci])
+    # The same rotation as q and -q: keep the sign continuous along the run.
+    flips = np.cumprod(np.where(np.sum(quat[1:] * quat[:-1], axis=1) < 0, -1.0, 1.0))
+    quat[1:] *= flips[:, None]
+    return {
+        "position_eci": (
+            ("time", "eci_axis"),
+            r,
+            {
+                "units": "m",
+                "long_name": "position of the centre of mass, ECI axes (Keplerian orbit)",
+            },
+        ),
+        "velocity_eci": (
+            ("time", "eci_axis"),
+            v,
+            {
+                "units": "m/s",
+                "long_name": "inertial velocity of the centre of mass, ECI axes",
+            },
+        ),
+        "quaternion_eci": (
+            ("time", "quaternion_component"),
+            quat,
+            {
+                "units": "1",
+                "long_name": "attitude quaternion (scalar first), ECI frame to body frame: "
+                "C_eci = C(q), v_body = C_eci v_eci",
+            },
+        ),
+    }
+
+
+def _epoch_of(config_toml: str):
+    """The ``[orbit] epoch`` of a configuration text (an aware UTC datetime), or None."""
+    import tomllib
+
+    from .config import parse_epoch
+
+    try:
+        text = tomllib.loads(config_toml).get("orbit", {}).get("epoch")
+    except tomllib.TOMLDecodeError:
+        return None
+    return None if text is None else parse_epoch(text)
+
+
+_COORDINATE_NAMES = {
+    "quaternion_component": "quaternion component (q0 scalar)",
+    "body_axis": "body axis",
+    "orbital_axis": "orbital-frame axis (z1 along track, z2 orbit normal, z3 radial)",
+    "eci_axis": "inertial (ECI) axis",
+    "boom": "boom number",
+    "modal_boom": "boom of the modal coordinate",
+    "modal_plane": "bending plane of the modal coordinate",
+    "modal_index": "mode number within its boom and plane",
+    "bending_plane": "bending plane",
+}
+
+
+def _label_coordinates(coords: dict) -> None:
+    """CF attributes of the label coordinates: a long_name each, units "1" on the numeric ones
+    (text labels have no units)."""
+    for name, long_name in _COORDINATE_NAMES.items():
+        if name not in coords:
+            continue
+        dim, values = coords[name][:2]
+        attrs = {"long_name": long_name}
+        if np.asarray(values).dtype.kind in "iuf":
+            attrs["units"] = "1"
+        coords[name] = (dim, values, attrs)
 
 
 def _aux_variables(traj, config_toml: str) -> dict:
@@ -205,16 +328,69 @@ def load_results(path: str | Path) -> xr.Dataset:
 register_dataset_converter(trajectory_to_dataset)
 
 
-def write_json(data: dict, path: str | Path, indent: int | None = 2) -> Path:
-    """Write a JSON document (a result's ``as_dict()``) with a final newline, atomically."""
-    return write_text(path, json.dumps(data, indent=indent) + "\n")
+def run_labels(paths) -> list[str]:
+    """Labels of results files for a comparison: their names without the suffix (``a.nc`` ->
+    ``a``), or the paths as given where two names would be the same."""
+    stems = [Path(p).stem for p in paths]
+    if len(set(stems)) == len(stems):
+        return stems
+    return [str(p) for p in paths]
+
+
+# The JSON documents flexsat writes: their schema names (docs/outputs.md describes each).
+JSON_SCHEMAS = {
+    "modes": "flexsat-modes-1",
+    "sensitivity": "flexsat-sensitivity-1",
+    "fit": "flexsat-fit-1",
+    "design": "flexsat-design-1",
+    "stability": "flexsat-stability-1",
+    "report": "flexsat-report-1",
+}
+
+
+def json_document(kind: str, data: dict) -> dict:
+    """A result's ``as_dict()`` with the header every flexsat JSON document opens with:
+    `schema` (``"flexsat-KIND-1"``, ``JSON_SCHEMAS``), `flexsat_version`, then the data, whose
+    `units` table ({key: unit}) is required (``"1"``: dimensionless).
+
+    **Raises:** ``ValueError`` for an unknown kind; ``KeyError`` if `data` has no `units`.
+    """
+    if kind not in JSON_SCHEMAS:
+        raise ValueError(f"json kind {kind!r}: must be one of {', '.join(JSON_SCHEMAS)}")
+    if "units" not in data:
+        raise KeyError(f"{kind}: a JSON document needs its 'units' table")
+    return {"schema": JSON_SCHEMAS[kind], "flexsat_version": _version(), **data}
+
+
+def dumps_json(kind: str, data: dict, indent: int | None = None) -> str:
+    """``json_document(kind, data)`` as JSON text (NaN and infinities become null)."""
+    return json.dumps(_finite_or_none(json_document(kind, data)), indent=indent)
+
+
+def _finite_or_none(x):
+    if isinstance(x, dict):
+        return {k: _finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite_or_none(v) for v in x]
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    return x
+
+
+def write_json(
+    data: dict, path: str | Path, indent: int | None = 2, kind: str | None = None
+) -> Path:
+    """Write a JSON document (a result's ``as_dict()``) with a final newline, atomically; with
+    `kind`, under the common header of ``json_document``."""
+    text = dumps_json(kind, data, indent) if kind else json.dumps(data, indent=indent)
+    return write_text(path, text + "\n")
 
 
 def save_stability_map(result, path: str | Path) -> Path:
     """Write a ``StabilityMap``: JSON for ``.json``, else NetCDF-4 (atomically, both)."""
     path = Path(path)
     if path.suffix == ".json":
-        write_json(result.as_dict(), path, indent=None)
+        write_json(result.as_dict(), path, indent=None, kind="stability")
     else:
         with atomic_output(path) as tmp:
             result.to_xarray().to_netcdf(tmp, engine=ENGINE)
@@ -222,7 +398,11 @@ def save_stability_map(result, path: str | Path) -> Path:
 
 
 __all__ = [
+    "JSON_SCHEMAS",
+    "dumps_json",
+    "json_document",
     "load_results",
+    "run_labels",
     "save_results",
     "save_stability_map",
     "trajectory_to_dataset",
