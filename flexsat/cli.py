@@ -19,7 +19,6 @@ and the same command resumes it.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import sys
@@ -76,9 +75,23 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", default=None, help="also write a bar chart of the modes (PNG)")
 
-    p = sub.add_parser("plot", help="plot a results file")
-    p.add_argument("results", help="results file written by `flexsat simulate`")
-    p.add_argument("--out", default=None, help="figure file (default: the results name, .png)")
+    p = sub.add_parser("plot", help="plot a results file, or compare several")
+    p.add_argument(
+        "results",
+        nargs="+",
+        help="results files written by `flexsat simulate` (two or more: "
+        "overlaid, with their differences from the first)",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        help="figure file (default: the first results name, .png; for several, NAME_compare.png)",
+    )
+    p.add_argument(
+        "--interpolate",
+        action="store_true",
+        help="compare runs saved at different times on the first run's times (linear)",
+    )
 
     p = sub.add_parser("fit", help="estimate parameters from a results-format data file")
     p.add_argument("config", help="TOML configuration: the model and the initial guess")
@@ -119,7 +132,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--rank",
         default=None,
-        help="output to rank by (default: the first bending frequency, frequency[3])",
+        help="output to rank by: frequency[k] (k from 1, as the modes table), "
+        "tip_deflection[x1], rms_pointing (default: the first bending frequency)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", default="flexsat_sensitivity.png", help="bar chart (PNG)")
@@ -260,7 +274,9 @@ def _modes(args) -> int:
 
         _wrote(plot_modes(result, args.plot))
     if args.json:
-        print(json.dumps(result.as_dict()))
+        from .io import dumps_json
+
+        print(dumps_json("modes", result.as_dict()))
         return EXIT_OK
     n_rate = float(result.orbital_rate_rad_s)
     print(f"orbital rate n = {n_rate:.6g} rad/s (period {2 * np.pi / n_rate:.6g} s)")
@@ -268,7 +284,10 @@ def _modes(args) -> int:
     for i, (f, z, lab) in enumerate(
         zip(result.frequencies_rad_s, result.damping_ratios, result.labels), start=1
     ):
-        print(f"{i:>3}  {f:12.6g}  {f / n_rate:10.5g}  {z:10.3g}  {lab}")
+        if result.is_real[i - 1]:  # a real root: a rate (1/s), not a frequency
+            print(f"{i:>3}  {'-':>12}  {'-':>10}  {'-':>10}  {lab}: {result.describe(i - 1)}")
+        else:
+            print(f"{i:>3}  {f:12.6g}  {f / n_rate:10.5g}  {z:10.3g}  {lab}")
     tip = result.as_dict()["equilibrium_tip_deflection_m"]
     print(
         "equilibrium tip deflection of boom 1 (m, body axes): " + ", ".join(f"{x:.4g}" for x in tip)
@@ -278,13 +297,27 @@ def _modes(args) -> int:
 
 
 def _plot(args) -> int:
-    from .io import load_results
-    from .plots import plot_trajectory
+    from .io import load_results, run_labels
+    from .plots import plot_runs, plot_trajectory
 
-    out = Path(args.out) if args.out else Path(args.results).with_suffix(".png")
-    check_outputs({"--out": out}, {"results file": args.results})
-    ds = load_results(args.results)
-    print(_wrote(plot_trajectory(ds, out)))
+    first = Path(args.results[0])
+    default = (
+        first.with_suffix(".png")
+        if len(args.results) == 1
+        else (first.with_name(first.stem + "_compare.png"))
+    )
+    out = Path(args.out) if args.out else default
+    names = (
+        ["results file"]
+        if len(args.results) == 1
+        else [f"results file {i + 1}" for i in range(len(args.results))]
+    )
+    check_outputs({"--out": out}, dict(zip(names, args.results)))
+    if len(args.results) == 1:
+        print(_wrote(plot_trajectory(load_results(first), out)))
+        return EXIT_OK
+    runs = {lab: load_results(r) for lab, r in zip(run_labels(args.results), args.results)}
+    print(_wrote(plot_runs(runs, out, interpolate=args.interpolate)))
     return EXIT_OK
 
 
@@ -363,7 +396,9 @@ def _report(args) -> int:
     except Exception as err:  # noqa: BLE001 -- a file changed or failed after the check
         raise ValueError(f"store {args.store}: cannot be read ({err})") from None
     if args.json:
-        print(json.dumps(summarize_monte_carlo(ds)))
+        from .io import dumps_json
+
+        print(dumps_json("report", summarize_monte_carlo(ds)))
     else:
         print(monte_carlo_report(ds))
     if out is not None:
@@ -420,7 +455,7 @@ def _fit_cmd(args) -> int:
         f"{res.iterations} iterations, misfit {res.initial_loss:.4g} -> {res.final_loss:.4g}, "
         f"{res.n_data} data"
     )
-    write_json(res.as_dict(), args.out)
+    write_json(res.as_dict(), args.out, kind="fit")
     print(f"results      {_wrote(args.out)}")
     if not args.no_plot:
         times = np.linspace(0.0, float(obs.times[-1]), 600)
@@ -431,7 +466,8 @@ def _fit_cmd(args) -> int:
                 ("fit", res.model),
             )
         }
-        print(f"plot         {_wrote(plot_fit(obs, curves, times, args.plot))}")
+        at_data = predicted_observables(res.model, obs.times, cfg.settings)
+        print(f"plot         {_wrote(plot_fit(obs, curves, times, args.plot, at_data))}")
     return EXIT_OK
 
 
@@ -478,8 +514,9 @@ def _design_cmd(args) -> int:
     for n, g, m in zip(res.constraint_names, res.constraints, res.multipliers):
         print(f"constraint {n:<16} g = {g:+.3e}  multiplier {m:.3g}")
     print("active: " + (", ".join(res.active) if res.active else "none"))
+    print(f"projected gradient {res.projected_gradient:.3g} (stationary: <= 1e-3)")
     print(("converged" if res.converged else "NOT converged") + f": {res.message}")
-    write_json(res.as_dict(), args.out)
+    write_json(res.as_dict(), args.out, kind="design")
     print(f"results      {_wrote(args.out)}")
     if not args.no_plot:
         _wrote(plot_design_convergence(res, args.plot))
@@ -495,7 +532,8 @@ def _design_cmd(args) -> int:
 
 def _sensitivity_cmd(args) -> int:
     from . import config as _config
-    from ._studies._sensitivity import sensitivity
+    from ._studies._sensitivity import ratio_units, sensitivity
+    from .io import dumps_json
     from .plots import plot_sensitivity
 
     cfg = _config.load_config(args.config)
@@ -512,31 +550,26 @@ def _sensitivity_cmd(args) -> int:
         saves=min(cfg.saves, 201),
         settings=cfg.settings,
     )
-    rank = args.rank
-    if rank is None:
-        rank = "frequency[3]" if "frequency[3]" in res.output_labels else res.output_labels[0]
-    if rank not in res.output_labels:
-        raise ValueError(f"--rank {rank!r}: not an output ({', '.join(res.output_labels)})")
-    rows = res.ranked(rank)
-    if args.json:
-        print(
-            json.dumps(
-                {
-                    **res.as_dict(),
-                    "output_labels": res.output_labels,
-                    "parameter_labels": res.parameter_labels,
-                    "ranked_by": rank,
-                }
-            )
-        )
+    if args.rank is None:
+        bending = [i for i, lab in enumerate(res.output_names) if "bending" in lab]
+        i = bending[0] if bending else 0
     else:
-        i = res.output_labels.index(rank)
-        print(f"{rank} = {res.values[i]:.6g} ({res.mode} mode); ranked by |d ln y / d ln p|")
-        print(f"{'parameter':<18}  {'d ln y/d ln p':>14}  {'dy/dp (SI)':>14}")
+        try:
+            i = res.index(args.rank)
+        except ValueError as err:
+            raise ValueError(f"--rank {err}") from None
+    rank, name, unit = res.output_labels[i], res.output_names[i], res.output_units[i]
+    rows = res.ranked(i)
+    if args.json:
+        print(dumps_json("sensitivity", {**res.as_dict(), "ranked_by": rank}))
+    else:
+        print(f"{name} = {res.values[i]:.6g} {unit} ({res.mode} mode); ranked by |d ln y / d ln p|")
+        print(f"{'parameter':<18}  {'d ln y/d ln p':>14}  {'dy/dp':>14}  unit of dy/dp")
+        units = dict(zip(res.parameter_labels, res.parameter_units))
         for lab, nrm, raw in rows:
-            print(f"{lab:<18}  {nrm:14.5g}  {raw:14.5g}")
+            print(f"{lab:<18}  {nrm:14.5g}  {raw:14.5g}  {ratio_units(unit, units[lab])}")
     if not args.no_plot:
-        _wrote(plot_sensitivity(rows, rank, args.plot))
+        _wrote(plot_sensitivity(rows, name, args.plot))
         if not args.json:
             print(f"plot         {args.plot}")
     return EXIT_OK

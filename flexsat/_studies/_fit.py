@@ -45,6 +45,7 @@ from .._numerics._parameters import (
     model_tuple,
     parse_parameters,
     set_vector,
+    unit_of,
 )
 from .._numerics._settings import SolverSettings
 from .._numerics._simulate import solve
@@ -337,6 +338,14 @@ class FitResult:
             "initial_loss": float(self.initial_loss),
             "final_loss": float(self.final_loss),
             "n_data": int(self.n_data),
+            "units": {
+                "parameters": {lab: unit_of(lab) for lab in self.labels},
+                "covariance": "unit of parameters[i] x unit of parameters[j]",
+                "loss_history": "1 (half the mean of (residual / sigma)^2 over the data)",
+                "initial_loss": "1",
+                "final_loss": "1",
+                "stage_ends_s": "s",
+            },
         }
 
     def table(self) -> str:

@@ -64,6 +64,11 @@ def summarize_monte_carlo(ds) -> dict:
         "capture_probability_95": (lo, hi),
         "complete": bool(ds.attrs.get("complete", True)),
         "statistics": stats,
+        "units": {
+            "capture_probability": "1",
+            "capture_probability_95": "1",
+            **{f"statistics.{name}": unit or "1" for name, unit, _ in _ROWS},
+        },
     }
 
 

@@ -189,7 +189,14 @@ class StabilityMap:
 
         return {
             "names": list(self.names),
-            "units": [parameter_units(n) for n in self.names],
+            # {grid name or key: unit}; the grid names' units are those of their parameters
+            "units": {
+                **{n: parameter_units(n) for n in self.names},
+                "max_real_part_rad_s": "1/s",
+                "min_damping": "1",
+                "orbital_rate_rad_s": "rad/s",
+                "tol": "orbital rate n (max Re(lambda) <= tol * n)",
+            },
             "values": [list(map(float, v)) for v in self.values],
             "max_real_part_rad_s": nan_to_none(self.max_real_part),
             "min_damping": nan_to_none(self.min_damping),

@@ -45,6 +45,9 @@ VARIABLES = {
     "tip_deflection": (("time", "boom", "body_axis"), "m"),
     "jacobi": (("time",), "J"),
     "true_anomaly": (("time",), "rad"),
+    "position_eci": (("time", "eci_axis"), "m"),
+    "velocity_eci": (("time", "eci_axis"), "m/s"),
+    "quaternion_eci": (("time", "quaternion_component"), "1"),
 }
 
 
@@ -112,6 +115,7 @@ def test_results_file(short_run, short_config):
 
     # attributes: the configuration parses back to the one run
     assert ds.attrs["flexsat_version"] == fs.__version__
+    assert ds.attrs["Conventions"] == "CF-1.10"
     assert ds.attrs["orientation"] == "along_track"
     assert ds.attrs["created"]
     cfg = parse_config(tomllib.loads(ds.attrs["config_toml"]))
@@ -167,6 +171,27 @@ def test_modes_json_in_process(short_config, tmp_path, capsys):
     assert len(result["equilibrium_tip_deflection_m"]) == 3
     assert "warning" not in captured.err
     assert png.read_bytes()[:4] == b"\x89PNG"
+    # the common header, units, and each mode numbered from 1 with its shape
+    assert result["schema"] == "flexsat-modes-1" and result["flexsat_version"] == fs.__version__
+    assert result["units"]["frequencies_rad_s"] == "rad/s"
+    modes = result["modes"]
+    assert [m["number"] for m in modes] == list(range(1, 8))
+    assert [m["label"] for m in modes] == result["labels"]
+    names = {"theta_x1", "theta_x2", "theta_x3", "q_boom1_in_plane_1", "q_boom2_out_of_plane_1"}
+    assert names <= set(modes[0]["shape"])
+    s = np.array(result["shape_s"])
+    assert s[0] == 0.0 and s[-1] == 1.0 and np.all(np.diff(s) > 0)
+    for m in modes:
+        assert m["kind"] == "oscillatory" and m["frequency_rad_s"] > 0
+        # the largest displacement component is scaled to 1 (a real number)
+        amp = np.abs([complex(*v) for v in m["shape"].values()])
+        np.testing.assert_allclose(amp.max(), 1.0, rtol=1e-12)
+        shapes = m["boom_shapes"]
+        assert set(shapes) == {f"boom{b}_{p}" for b in (1, 2) for p in ("in_plane", "out_of_plane")}
+        assert all(v[0] == 0.0 and len(v) == len(s) for v in shapes.values())  # clamped roots
+    # a bending mode moves the booms: its shape along s/L ends at the tip with |phi(1)| > 0
+    bend = next(m for m in modes if "bending" in m["label"])
+    assert max(abs(v[-1]) for v in bend["boom_shapes"].values()) > 0.1
 
     # the table form lists the same modes
     assert main(["modes", str(short_config)]) == 0
@@ -180,10 +205,29 @@ def test_modes_unstable_warns(tmp_path, capsys):
     path.write_text('[booms]\nmodes = 1\n\n[attitude]\norientation = "radial"\n')
     assert main(["modes", str(path), "--json"]) == 0
     captured = capsys.readouterr()
-    assert json.loads(captured.out)["stable"] is False
+    result = json.loads(captured.out)
+    assert result["stable"] is False
     warning = captured.err.strip().splitlines()
     assert len(warning) == 1 and warning[0].startswith("flexsat: warning: ")
     assert "unstable" in warning[0]
+    # The unstable root is real: a growth rate (1/s), not a frequency with damping -1. Rotated
+    # by 90 deg about the orbit normal, pitch's gravity-gradient stiffness 3 n^2 (I1 - I3) / I2
+    # changes sign: the growth rate is the along-track attitude's pitch frequency (to the
+    # booms' flexibility, which differs between the two by ~1e-6).
+    (root,) = [m for m in result["modes"] if m["kind"] == "unstable"]
+    assert root["frequency_rad_s"] is None and root["damping_ratio"] is None
+    assert root["label"] == "pitch"
+    np.testing.assert_allclose(root["growth_rate_1_s"], result["max_real_part_rad_s"], rtol=1e-12)
+    path_at = tmp_path / "along.toml"
+    path_at.write_text("[booms]\nmodes = 1\n")
+    assert main(["modes", str(path_at), "--json"]) == 0
+    along = json.loads(capsys.readouterr().out)
+    pitch = next(m for m in along["modes"] if m["label"] == "pitch")
+    np.testing.assert_allclose(root["growth_rate_1_s"], pitch["frequency_rad_s"], rtol=1e-4)
+    assert main(["modes", str(path)]) == 0
+    table = capsys.readouterr().out
+    row = next(line for line in table.splitlines() if "pitch" in line)
+    assert "unstable (growth" in row and "1/s" in row and "-1" not in row
 
 
 def test_modes_closes_the_control_loop(tmp_path, capsys):

@@ -205,7 +205,8 @@ def test_readme_default_satellite_command_masks_the_non_physical_points(tmp_path
     assert n_sing == 2 and n_phys > 100
     np.testing.assert_array_equal(np.array(data["status"]), status)
     assert data["status_names"] == ["ok", "singular", "non-physical hub inertia"]
-    assert data["units"] == ["1", "1"]
+    assert data["units"]["k1"] == data["units"]["k3"] == "1"
+    assert data["schema"] == "flexsat-stability-1" and data["flexsat_version"] == fs.__version__
     masked = status != 0
     assert not np.array(data["stable"])[masked].any()
     assert all(v is None for v in np.array(data["max_real_part_rad_s"], object)[masked])
