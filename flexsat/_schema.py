@@ -194,7 +194,9 @@ orbits = 1.0                    # run length of the objective (orbits); use an e
 saves = 101                     # samples of the objective over the run (integer >= 2)
 mass_budget = 112.0             # total mass limit (kg); omit for none
 min_frequency_ratio = 25.0      # first boom bending frequency / orbital rate >= this; omit for none
-bounds = { length = [5.0, 25.0], tip_mass = [0.5, 10.0] }   # [lower, upper] per variable
+bounds = { length = [5.0, 25.0], tip_mass = [0.5, 10.0] }   # [lower, upper] per variable; an optimum on
+#                               # a bound is reported as such ("on bounds: length >= 5"), stationary on the
+#                               # projected gradient: widen the bounds if that is not the design intended
 optimizer = "lbfgs"             # "lbfgs" or "adam"
 inner_steps = 30                # optimizer iterations per augmented-Lagrangian subproblem
 outer_steps = 8                 # multiplier updates
