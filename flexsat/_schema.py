@@ -53,6 +53,8 @@ true_anomaly = 0.0              # initial true anomaly nu0 (rad)
 inclination = 0.0               # i (rad), in [0, pi]; with raan and arg_perigee only the environment models use it
 raan = 0.0                      # right ascension of the ascending node (rad)
 arg_perigee = 0.0               # argument of perigee (rad)
+# epoch = "2026-03-20T12:00:00Z" # UTC time of t = 0 (ISO 8601 string, Z or +00:00); omit for none:
+#                               # the results then carry no UTC time (time_utc)
 
 [attitude]
 orientation = "along_track"     # nominal attitude: "along_track" (x3 = local vertical) or "radial" (x1 = local vertical)
@@ -98,6 +100,7 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "inclination": "number",
         "raan": "number",
         "arg_perigee": "number",
+        "epoch": "str",
     },
     "attitude": {
         "orientation": "str",
@@ -191,7 +194,9 @@ orbits = 1.0                    # run length of the objective (orbits); use an e
 saves = 101                     # samples of the objective over the run (integer >= 2)
 mass_budget = 112.0             # total mass limit (kg); omit for none
 min_frequency_ratio = 25.0      # first boom bending frequency / orbital rate >= this; omit for none
-bounds = { length = [5.0, 25.0], tip_mass = [0.5, 10.0] }   # [lower, upper] per variable
+bounds = { length = [5.0, 25.0], tip_mass = [0.5, 10.0] }   # [lower, upper] per variable; an optimum on
+#                               # a bound is reported as such ("on bounds: length >= 5"), stationary on the
+#                               # projected gradient: widen the bounds if that is not the design intended
 optimizer = "lbfgs"             # "lbfgs" or "adam"
 inner_steps = 30                # optimizer iterations per augmented-Lagrangian subproblem
 outer_steps = 8                 # multiplier updates
