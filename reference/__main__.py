@@ -1,0 +1,183 @@
+"""``python -m reference [modes|static|trajectory|tables|all] [--quick]``.
+
+Regenerates the cached reference results as JSON under ``tests/data/reference/`` and renders
+their table into ``docs/verification.md``. Not part of CI: the full run takes tens of minutes on
+two cores; ``--quick`` uses coarser chains (for trying the code, not for the cache).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from flexsat._files import write_text
+
+from . import cases as C
+from .analysis import initial_state, natural_frequencies, trajectory
+from .chain import Chain
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "tests" / "data" / "reference"
+DOC = ROOT / "docs" / "verification.md"
+N_FREQ = 12
+
+
+def _meta(ks, seconds):
+    return {
+        "k_links": list(ks),
+        "seconds": round(seconds, 1),
+        "machine": f"{platform.processor() or platform.machine()}, jax {jax.__version__} "
+        f"({jax.default_backend()}, float64), Python {platform.python_version()}",
+    }
+
+
+def _write(name, payload):
+    DATA.mkdir(parents=True, exist_ok=True)
+    write_text(DATA / f"{name}.json", json.dumps(payload, indent=1) + "\n")
+    print(f"wrote {DATA / (name + '.json')}", flush=True)
+
+
+def run_modes(ks):
+    t0 = time.perf_counter()
+    out = {}
+    for name, case in C.MODE_CASES.items():
+        per_k = []
+        for k in ks:
+            r = natural_frequencies(
+                Chain.from_dict(case["satellite"], k), case["orientation"], N_FREQ
+            )
+            per_k.append(r)
+            print(
+                f"modes {name} K={k}: {np.array(r['frequencies_rad_s'][:8])} "
+                f"({r['seconds']:.1f} s)",
+                flush=True,
+            )
+        f = np.array([r["frequencies_rad_s"] for r in per_k])
+        ext, order, err = C.richardson(ks, f)
+        out[name] = {
+            **case,
+            "per_k": {
+                "frequencies_rad_s": f.tolist(),
+                "max_real_part_rad_s": [r["max_real_part_rad_s"] for r in per_k],
+                "equilibrium_residual": [r["equilibrium_residual"] for r in per_k],
+            },
+            "extrapolated_frequencies_rad_s": ext.tolist(),
+            "observed_order": order.tolist(),
+            "error_estimate_rad_s": err.tolist(),
+        }
+    _write("modes", {**_meta(ks, time.perf_counter() - t0), "cases": out})
+
+
+def run_static(ks):
+    t0 = time.perf_counter()
+    out = {}
+    for name, case in C.STATIC_CASES.items():
+        per_k = []
+        for k in ks:
+            r = natural_frequencies(Chain.from_dict(case["satellite"], k), case["orientation"], 4)
+            per_k.append(r)
+            print(
+                f"static {name} K={k}: tip {r['tip_deflection_m'][0]} ({r['seconds']:.1f} s)",
+                flush=True,
+            )
+        tips = np.array([r["tip_deflection_m"][0] for r in per_k])  # boom 1, body axes
+        ext, order, err = C.richardson(ks, tips)
+        length = case["satellite"]["booms"]["length"]
+        out[name] = {
+            **case,
+            "per_k": {"tip_deflection_m": tips.tolist()},
+            "extrapolated_tip_deflection_m": ext.tolist(),
+            "deflection_over_length": float(np.linalg.norm(ext) / length),
+            "observed_order": order.tolist(),
+            "error_estimate_m": err.tolist(),
+        }
+    _write("static", {**_meta(ks, time.perf_counter() - t0), "cases": out})
+
+
+def run_trajectory(ks, saves=201, orbits=2.0, rtol=1e-10, atol=1e-12, solver="dopri8"):
+    t0 = time.perf_counter()
+    out = {}
+    for name, case in C.TRAJECTORY_CASES.items():
+        per_k = []
+        for k in ks:
+            ch = Chain.from_dict(case["satellite"], k)
+            orb = case["satellite"]["orbit"]
+            period = 2 * np.pi * np.sqrt(orb["semi_major_axis"] ** 3 / orb["mu"])
+            ts = np.linspace(0.0, orbits * period, saves)
+            y0 = initial_state(ch, C.ANGLES, case["orientation"])
+            r = trajectory(ch, y0, ts, rtol=rtol, atol=atol, solver=solver)
+            per_k.append(r)
+            print(
+                f"trajectory {name} K={k}: {r['steps']} steps, {r['seconds']:.1f} s, "
+                f"final angles {r['angles'][-1]}",
+                flush=True,
+            )
+        ang = np.array([r["angles"] for r in per_k])  # (K, T, 3)
+        ext, order, err = C.richardson(ks, ang)
+        out[name] = {
+            **case,
+            "angles_at_start": list(C.ANGLES),
+            "orbits": orbits,
+            "times_s": ts.tolist(),
+            "solver": {"name": solver, "rtol": rtol, "atol": atol},
+            "steps": [r["steps"] for r in per_k],
+            "seconds": [round(r["seconds"], 1) for r in per_k],
+            "per_k": {"angles_rad": ang.tolist()},
+            "extrapolated_angles_rad": ext.tolist(),
+            "max_error_estimate_rad": np.max(err, axis=0).tolist(),
+            "error_estimate_rad": err.tolist(),
+        }
+    _write("trajectory", {**_meta(ks, time.perf_counter() - t0), "cases": out})
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m reference", description=__doc__)
+    ap.add_argument(
+        "what",
+        nargs="*",
+        default=["all"],
+        help="any of: all, modes, static, trajectory, tables (default all)",
+    )
+    ap.add_argument("--quick", action="store_true", help="coarser chains (not for the cache)")
+    ap.add_argument("--k", help="links per boom for modes and static, e.g. 16,32,64 (doubling)")
+    ap.add_argument("--k-trajectory", help="links per boom for trajectories, e.g. 4,8,16")
+    args = ap.parse_args(argv)
+    what = set(args.what)
+    bad = what - {"all", "modes", "static", "trajectory", "tables"}
+    if bad:
+        ap.error(
+            f"unknown part(s) {sorted(bad)}: choose from all, modes, static, trajectory, tables"
+        )
+    jax.config.update("jax_enable_x64", True)
+    # Compiling the chain's Hessian dominates the run; keep the programs between runs.
+    jax.config.update(
+        "jax_compilation_cache_dir", str(Path.home() / ".cache" / "flexsat-reference")
+    )
+    ks = (8, 16, 32) if args.quick else (16, 32, 64)
+    if args.k:
+        ks = tuple(int(x) for x in args.k.split(","))
+    kt = (2, 4, 8) if args.quick else (4, 8, 16)
+    if args.k_trajectory:
+        kt = tuple(int(x) for x in args.k_trajectory.split(","))
+    if what & {"all", "modes"}:
+        run_modes(ks)
+    if what & {"all", "static"}:
+        run_static(ks)
+    if what & {"all", "trajectory"}:
+        run_trajectory(kt)
+    if what & {"all", "tables"}:
+        from .tables import render
+
+        render(DATA, DOC)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

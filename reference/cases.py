@@ -1,0 +1,89 @@
+"""The satellites the reference model is run on, and the convergence bookkeeping in K.
+
+Every case is a plain dict shaped like flexsat's TOML tables ([hub], [booms], [orbit]) plus
+the orientation; ``DEFAULT`` mirrors ``flexsat config --default`` (the tests check that it still
+does) with the booms undamped. The cached JSON stores each case's dict, so a test can tell a
+cache produced from other parameters.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+DEFAULT = {
+    "hub": {"mass": 100.0, "inertia": [10.0, 12.0, 8.0]},
+    "booms": {
+        "length": 15.0,
+        "mass": 0.3,
+        "tip_mass": 5.0,
+        "bending_stiffness": 5.0,
+        "mount_angle": 0.0,
+        "root_offset": [0.0, 0.5],
+        "log_decrement": 0.0,
+    },
+    "orbit": {"mu": 3.986004418e14, "semi_major_axis": 7178137.0, "eccentricity": 0.0},
+}
+
+
+def variant(orientation="along_track", **booms):
+    sat = copy.deepcopy(DEFAULT)
+    sat["booms"].update(booms)
+    return {"satellite": sat, "orientation": orientation}
+
+
+# Natural-frequency cases (circular orbit, relative equilibrium).
+MODE_CASES = {
+    "default": variant(),
+    "root_spring_soft": variant(root_stiffness=1.0),  # 3 EJ / L
+    "root_spring_stiff": variant(root_stiffness=100.0),  # 300 EJ / L
+    "radial": variant("radial"),
+    "swept": variant(mount_angle=0.3),
+}
+
+# Static bow of soft swept booms: EJ lowered so that the gravity-gradient and centrifugal load
+# bows the tips by about 1%, 3% and 6% of L.
+STATIC_CASES = {
+    "swept_bow_1pct": variant(mount_angle=0.3, bending_stiffness=0.5),
+    "swept_bow_3pct": variant(mount_angle=0.3, bending_stiffness=0.16),
+    "swept_bow_6pct": variant(mount_angle=0.3, bending_stiffness=0.075),
+}
+
+# 2-orbit trajectories from pitch 0.1, yaw 0.02, roll 0.05 rad, booms straight at rest, body
+# rates zero relative to the orbital frame.
+ANGLES = (0.1, 0.02, 0.05)
+TRAJECTORY_CASES = {
+    "circular": variant(),
+    "elliptic": {
+        "satellite": {
+            **copy.deepcopy(DEFAULT),
+            "orbit": {**DEFAULT["orbit"], "eccentricity": 0.05},
+        },
+        "orientation": "along_track",
+    },
+}
+
+
+def richardson(ks, values, order=2.0):
+    """Extrapolate values(K) (leading axis K, K doubling) to K -> infinity.
+
+    Returns the extrapolation from the two finest K at the nominal `order`, the observed order
+    log2((f1 - f2) / (f2 - f3)) of the three finest, and an error estimate: the larger of the
+    change of the extrapolation between the two finest pairs and the difference between
+    extrapolating at the observed and the nominal order.
+    """
+    ks = np.asarray(ks, dtype=float)
+    v = np.asarray(values, dtype=float)
+    r = 2.0**order
+    ext = v[-1] + (v[-1] - v[-2]) / (r - 1)
+    if len(ks) < 3:
+        return ext, np.full_like(ext, np.nan), np.abs(v[-1] - v[-2])
+    d1, d2 = v[-2] - v[-3], v[-1] - v[-2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = np.log2(np.abs(d1 / d2))
+        rp = np.where(np.isfinite(p) & (p > 0.5), 2.0**p, r)
+        ext_p = v[-1] + d2 / (rp - 1)
+    ext_prev = v[-2] + d1 / (r - 1)
+    err = np.maximum(np.abs(ext - ext_prev), np.abs(ext - ext_p))
+    return ext, p, err
