@@ -1,8 +1,11 @@
-"""``python -m reference [modes|static|trajectory|tables|all] [--quick]``.
+"""``python -m reference [all|modes|static|trajectory|tables ...] [--quick] [--k 16,32,64]``.
 
 Regenerates the cached reference results as JSON under ``tests/data/reference/`` and renders
-their table into ``docs/verification.md``. Not part of CI: the full run takes tens of minutes on
-two cores; ``--quick`` uses coarser chains (for trying the code, not for the cache).
+their tables into ``docs/verification.md``. ``all`` (the default) is modes, static and tables;
+``trajectory`` (2-orbit runs, hours at K = 16 on two cores with an explicit solver) only when
+named. Not part of CI: modes and static take about 15 minutes on two cores (compiling the
+chain's Hessian at each K dominates); ``--quick`` uses coarser chains (to try the code, not for
+the cache).
 """
 
 from __future__ import annotations
@@ -170,7 +173,7 @@ def main(argv=None):
         run_modes(ks)
     if what & {"all", "static"}:
         run_static(ks)
-    if what & {"all", "trajectory"}:
+    if "trajectory" in what:
         run_trajectory(kt)
     if what & {"all", "tables"}:
         from .tables import render

@@ -68,12 +68,12 @@ TRAJECTORY_CASES = {
 def richardson(ks, values, order=2.0):
     """Extrapolate values(K) (leading axis K, K doubling) to K -> infinity.
 
-    Returns the extrapolation from the two finest K at the nominal `order`, the observed order
-    log2((f1 - f2) / (f2 - f3)) of the three finest, and an error estimate: the larger of the
-    change of the extrapolation between the two finest pairs and the difference between
-    extrapolating at the observed and the nominal order.
+    Returns the extrapolation from the two finest K at the nominal `order`; the observed order
+    log2((f1 - f2) / (f2 - f3)) of the three finest; and an error estimate, the change of the
+    extrapolation between the two finest pairs, |R(K2, K3) - R(K1, K2)|. That bounds the error
+    of R(K2, K3) when the next term of the error is of order 3 or higher in 1/K (it is then at
+    most 1/7 of the change).
     """
-    ks = np.asarray(ks, dtype=float)
     v = np.asarray(values, dtype=float)
     r = 2.0**order
     ext = v[-1] + (v[-1] - v[-2]) / (r - 1)
@@ -82,8 +82,5 @@ def richardson(ks, values, order=2.0):
     d1, d2 = v[-2] - v[-3], v[-1] - v[-2]
     with np.errstate(divide="ignore", invalid="ignore"):
         p = np.log2(np.abs(d1 / d2))
-        rp = np.where(np.isfinite(p) & (p > 0.5), 2.0**p, r)
-        ext_p = v[-1] + d2 / (rp - 1)
     ext_prev = v[-2] + d1 / (r - 1)
-    err = np.maximum(np.abs(ext - ext_prev), np.abs(ext - ext_p))
-    return ext, p, err
+    return ext, p, np.abs(ext - ext_prev)

@@ -1,0 +1,157 @@
+"""flexsat against the independent chain model (``reference/``, cached in tests/data/reference).
+
+The reference model (each boom a chain of K rigid links, exact kinematics, equations by
+automatic differentiation of its own Lagrangian, Richardson-extrapolated in K) is run by
+``python -m reference`` outside CI; these tests read its JSON and compute flexsat's side live.
+See docs/verification.md.
+"""
+
+from __future__ import annotations
+
+import ast
+import copy
+import json
+from pathlib import Path
+
+import equinox as eqx
+import numpy as np
+import pytest
+
+import flexsat
+from flexsat.config import load_config, parse_config
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "reference"
+
+# The test's own satellites: flexsat's default configuration with the booms undamped, n = 4 (n = 2
+# for trajectories) and each case's changes. The cache must have been made from these.
+MODE_CASES = {
+    "default": ("along_track", {}),
+    "root_spring_soft": ("along_track", {"root_stiffness": 1.0}),
+    "root_spring_stiff": ("along_track", {"root_stiffness": 100.0}),
+    "radial": ("radial", {}),
+    "swept": ("along_track", {"mount_angle": 0.3}),
+}
+STATIC_CASES = {
+    "swept_bow_1pct": {"mount_angle": 0.3, "bending_stiffness": 0.5},
+    "swept_bow_3pct": {"mount_angle": 0.3, "bending_stiffness": 0.16},
+    "swept_bow_6pct": {"mount_angle": 0.3, "bending_stiffness": 0.075},
+}
+
+
+def _config(orientation="along_track", n=4, eccentricity=0.0, **booms):
+    raw = copy.deepcopy(load_config(None).raw)
+    raw["booms"].update({"log_decrement": 0.0, "modes": n, **booms})
+    raw["orbit"]["eccentricity"] = eccentricity
+    raw["attitude"]["orientation"] = orientation
+    return parse_config(raw)
+
+
+def _load(name):
+    path = DATA / f"{name}.json"
+    if not path.exists():
+        pytest.fail(f"{path} is missing: run `python -m reference {name}`")
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def _same_parameters(cached: dict, cfg) -> list[str]:
+    """The cached satellite's entries that differ from the configuration's."""
+    diffs = []
+    for table, entries in cached["satellite"].items():
+        for key, value in entries.items():
+            mine = cfg.raw[table].get(key)
+            if mine is None or not np.allclose(
+                np.asarray(value, float), np.asarray(mine, float), rtol=1e-15, atol=0.0
+            ):
+                diffs.append(f"{table}.{key}: cache {value!r}, test {mine!r}")
+    if cached["orientation"] != cfg.orientation:
+        diffs.append(f"orientation: cache {cached['orientation']}, test {cfg.orientation}")
+    return diffs
+
+
+def test_reference_is_independent_of_flexsat():
+    # The reference may use flexsat only to write files atomically (flexsat._files).
+    root = Path(__file__).resolve().parents[2] / "reference"
+    found = set()
+    for path in root.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                found |= {a.name for a in node.names if a.name.split(".")[0] == "flexsat"}
+            elif isinstance(node, ast.ImportFrom) and not node.level:
+                if (node.module or "").split(".")[0] == "flexsat":
+                    found.add(node.module)
+    assert found <= {"flexsat._files"}, found
+
+
+def test_cache_matches_the_satellites_of_these_tests():
+    modes = _load("modes")["cases"]
+    assert set(modes) == set(MODE_CASES)
+    for name, (orientation, booms) in MODE_CASES.items():
+        assert _same_parameters(modes[name], _config(orientation, **booms)) == [], name
+    static = _load("static")["cases"]
+    assert set(static) == set(STATIC_CASES)
+    for name, booms in STATIC_CASES.items():
+        assert _same_parameters(static[name], _config(**booms)) == [], name
+
+
+def test_reference_converges_at_second_order():
+    # The chain's discretisation error is O(1/K^2) (midpoint rule on the bending energy, exact
+    # rod inertia): the observed order of every compared bending mode lies near 2, and the
+    # estimated error of the extrapolation is under a fifth of the 0.1% the comparison allows.
+    for name, case in _load("modes")["cases"].items():
+        order = np.array(case["observed_order"][:8])
+        ext = np.array(case["extrapolated_frequencies_rad_s"][:8])
+        err = np.array(case["error_estimate_rad_s"][:8])
+        bending = ext > 10 * ext[0]  # the attitude modes are converged to round-off already
+        assert np.all(np.abs(order[bending] - 2.0) < 0.3), (name, order)
+        assert np.all(err / ext < 2e-4), (name, err / ext)
+
+
+SWEPT_DISCREPANCY = (
+    "flexsat's in-plane antisymmetric bending mode of swept booms (g = 0.3) is 0.52% above the "
+    "reference (docs/verification.md): suspected missing rotation-bending coupling through the "
+    "offset of the undeformed centre of mass from the hub's"
+)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=SWEPT_DISCREPANCY))
+        if n == "swept"
+        else n
+        for n in MODE_CASES
+    ],
+)
+@pytest.mark.slow  # compiles flexsat.modes for three model structures (default, root springs,
+# radial), ~30 s each on 2 cores; the rest of each case takes under a second
+@pytest.mark.filterwarnings("ignore:modes. the relative equilibrium is unstable")  # radial
+def test_frequencies_against_reference(name):
+    orientation, booms = MODE_CASES[name]
+    cfg = _config(orientation, **booms)
+    case = _load("modes")["cases"][name]
+    ref = np.array(case["extrapolated_frequencies_rad_s"][:8])
+    got = flexsat.modes(cfg.satellite, cfg.orbit, orientation).frequencies_rad_s[:8]
+    # 0.1%: the brief's bar for n = 4 assumed modes; the reference's own error is < 1e-5.
+    np.testing.assert_allclose(got, ref, rtol=1e-3)
+
+
+# One compiled program for the three static cases (EJ is traced, not static).
+_equilibrium = eqx.filter_jit(flexsat.equilibrium)
+
+
+@pytest.mark.slow  # compiles flexsat's equilibrium solve (~20 s on 2 cores), then ~0.1 s a case
+@pytest.mark.parametrize("name", list(STATIC_CASES))
+def test_static_tip_deflection_against_reference(name):
+    # Soft swept booms bowed by the gravity-gradient and centrifugal load to 1%, 3%, 6% of L.
+    # flexsat keeps the energies to second order in the modal coordinates: the neglected terms
+    # are of fourth order, so its static deflection has a relative error of order (d / L)^2
+    # (measured: 2.7 (d / L)^2 at 1% and 3%, docs/verification.md). Bound: 5 (d / L)^2. The
+    # reference's own error estimate is under 1e-3 of that bound.
+    cfg = _config(**STATIC_CASES[name])
+    case = _load("static")["cases"][name]
+    ref = np.array(case["extrapolated_tip_deflection_m"])
+    bound = 5.0 * case["deflection_over_length"] ** 2
+    assert max(case["error_estimate_m"]) < 1e-3 * bound * np.linalg.norm(ref)
+    got = np.asarray(_equilibrium(cfg.satellite, cfg.orbit).tip_deflection[0])
+    rel = np.linalg.norm(got - ref) / np.linalg.norm(ref)
+    assert rel < bound, (rel, bound)
