@@ -47,10 +47,20 @@ def _write(name, payload):
     print(f"wrote {DATA / (name + '.json')}", flush=True)
 
 
-def run_modes(ks):
+def run_modes(ks, only=None):
+    """All mode cases, or with `only` those named, merged into the existing cache (which must
+    have been made at the same K)."""
     t0 = time.perf_counter()
-    out = {}
+    out, before = {}, 0.0
+    if only:
+        old = json.loads((DATA / "modes.json").read_text(encoding="utf-8"))
+        if tuple(old["k_links"]) != tuple(ks):
+            sys.exit(f"modes.json was made at K = {old['k_links']}, not {list(ks)}: rerun all")
+        out = {k: v for k, v in old["cases"].items() if k in C.MODE_CASES}
+        before = old["seconds"]
     for name, case in C.MODE_CASES.items():
+        if only and name not in only:
+            continue
         per_k = []
         for k in ks:
             r = natural_frequencies(
@@ -75,7 +85,7 @@ def run_modes(ks):
             "observed_order": order.tolist(),
             "error_estimate_rad_s": err.tolist(),
         }
-    _write("modes", {**_meta(ks, time.perf_counter() - t0), "cases": out})
+    _write("modes", {**_meta(ks, before + time.perf_counter() - t0), "cases": out})
 
 
 def run_static(ks):
@@ -150,6 +160,7 @@ def main(argv=None):
     )
     ap.add_argument("--quick", action="store_true", help="coarser chains (not for the cache)")
     ap.add_argument("--k", help="links per boom for modes and static, e.g. 16,32,64 (doubling)")
+    ap.add_argument("--cases", help="with modes: only these cases (comma-separated), merged")
     ap.add_argument("--k-trajectory", help="links per boom for trajectories, e.g. 4,8,16")
     args = ap.parse_args(argv)
     what = set(args.what)
@@ -170,7 +181,7 @@ def main(argv=None):
     if args.k_trajectory:
         kt = tuple(int(x) for x in args.k_trajectory.split(","))
     if what & {"all", "modes"}:
-        run_modes(ks)
+        run_modes(ks, set(args.cases.split(",")) if args.cases else None)
     if what & {"all", "static"}:
         run_static(ks)
     if "trajectory" in what:

@@ -33,6 +33,13 @@ def variant(orientation="along_track", **booms):
     return {"satellite": sat, "orientation": orientation}
 
 
+def weak_gravity(case, factor):
+    """The case with the gravitational parameter scaled by `factor` (the same orbit radius)."""
+    case = copy.deepcopy(case)
+    case["satellite"]["orbit"]["mu"] *= factor
+    return case
+
+
 # Natural-frequency cases (circular orbit, relative equilibrium).
 MODE_CASES = {
     "default": variant(),
@@ -40,6 +47,11 @@ MODE_CASES = {
     "root_spring_stiff": variant(root_stiffness=100.0),  # 300 EJ / L
     "radial": variant("radial"),
     "swept": variant(mount_angle=0.3),
+    # Swept booms bow under the gravity-gradient and centrifugal load (tip 1.1e-3 L on the
+    # default booms); the two below separate the geometry of the sweep from the bow: ten times
+    # stiffer booms (a tenth of the bow) and a 1e4 times weaker field (no bow to speak of).
+    "swept_stiff": variant(mount_angle=0.3, bending_stiffness=50.0),
+    "swept_weak_gravity": weak_gravity(variant(mount_angle=0.3), 1e-4),
 }
 
 # Static bow of soft swept booms: EJ lowered so that the gravity-gradient and centrifugal load

@@ -30,6 +30,8 @@ MODE_CASES = {
     "root_spring_stiff": ("along_track", {"root_stiffness": 100.0}),
     "radial": ("radial", {}),
     "swept": ("along_track", {"mount_angle": 0.3}),
+    "swept_stiff": ("along_track", {"mount_angle": 0.3, "bending_stiffness": 50.0}),
+    "swept_weak_gravity": ("along_track", {"mount_angle": 0.3, "mu_factor": 1e-4}),
 }
 STATIC_CASES = {
     "swept_bow_1pct": {"mount_angle": 0.3, "bending_stiffness": 0.5},
@@ -38,10 +40,11 @@ STATIC_CASES = {
 }
 
 
-def _config(orientation="along_track", n=4, eccentricity=0.0, **booms):
+def _config(orientation="along_track", n=4, eccentricity=0.0, mu_factor=1.0, **booms):
     raw = copy.deepcopy(load_config(None).raw)
     raw["booms"].update({"log_decrement": 0.0, "modes": n, **booms})
     raw["orbit"]["eccentricity"] = eccentricity
+    raw["orbit"]["mu"] *= mu_factor
     raw["attitude"]["orientation"] = orientation
     return parse_config(raw)
 
@@ -106,22 +109,16 @@ def test_reference_converges_at_second_order():
         assert np.all(err / ext < 2e-4), (name, err / ext)
 
 
-SWEPT_DISCREPANCY = (
-    "flexsat's in-plane antisymmetric bending mode of swept booms (g = 0.3) is 0.52% above the "
-    "reference (docs/verification.md): suspected missing rotation-bending coupling through the "
-    "offset of the undeformed centre of mass from the hub's"
-)
+# Swept booms bow at the relative equilibrium (tip 1.1e-3 L on the default booms at g = 0.3), and
+# flexsat, whose energies are of second order in the modal coordinates, linearises about that bow
+# without the third-order terms (rates times deflections) the exact chain has: an error linear
+# in the bow, which the near-cancellation of the light hub's inertia against the booms' amplifies
+# in the in-plane antisymmetric mode (0.52% on the default satellite). The swept cases separate it
+# from the geometry of the sweep; docs/verification.md.
+AT_BOWED_EQUILIBRIUM = {"swept"}
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=SWEPT_DISCREPANCY))
-        if n == "swept"
-        else n
-        for n in MODE_CASES
-    ],
-)
+@pytest.mark.parametrize("name", [n for n in MODE_CASES if n not in AT_BOWED_EQUILIBRIUM])
 @pytest.mark.slow  # compiles flexsat.modes for three model structures (default, root springs,
 # radial), ~30 s each on 2 cores; the rest of each case takes under a second
 @pytest.mark.filterwarnings("ignore:modes. the relative equilibrium is unstable")  # radial
@@ -133,6 +130,29 @@ def test_frequencies_against_reference(name):
     got = flexsat.modes(cfg.satellite, cfg.orbit, orientation).frequencies_rad_s[:8]
     # 0.1%: the brief's bar for n = 4 assumed modes; the reference's own error is < 1e-5.
     np.testing.assert_allclose(got, ref, rtol=1e-3)
+
+
+def _relative_errors(name):
+    orientation, booms = MODE_CASES[name]
+    cfg = _config(orientation, **booms)
+    ref = np.array(_load("modes")["cases"][name]["extrapolated_frequencies_rad_s"][:8])
+    got = np.asarray(flexsat.modes(cfg.satellite, cfg.orbit, orientation).frequencies_rad_s[:8])
+    return (got - ref) / ref
+
+
+@pytest.mark.slow  # three modes calls of one model structure (~30 s to compile on 2 cores)
+def test_swept_booms_error_is_linear_in_the_static_bow():
+    # Without the bow (gravity 1e4 times weaker) the swept geometry agrees as closely as the
+    # straight booms do; with it, the error of each mode is proportional to the bow: ten times
+    # stiffer booms bow ten times less and err ten times less.
+    weak = _relative_errors("swept_weak_gravity")
+    assert np.max(np.abs(weak)) < 1e-5, weak
+    default, stiff = _relative_errors("swept"), _relative_errors("swept_stiff")
+    worst = int(np.argmax(np.abs(default)))
+    assert abs(default[worst]) > 1e-3  # the in-plane antisymmetric mode: 5.2e-3
+    ratio = default[worst] / stiff[worst]
+    assert 8.0 < ratio < 12.0, (default, stiff)
+    assert np.max(np.abs(default)) < 1e-2
 
 
 # One compiled program for the three static cases (EJ is traced, not static).
