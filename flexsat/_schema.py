@@ -195,6 +195,8 @@ bounds = { length = [5.0, 25.0], tip_mass = [0.5, 10.0] }   # [lower, upper] per
 optimizer = "lbfgs"             # "lbfgs" or "adam"
 inner_steps = 30                # optimizer iterations per augmented-Lagrangian subproblem
 outer_steps = 8                 # multiplier updates
+# rtol = 1e-8                   # relative tolerance of the objective's runs, in (0, 1); default [simulation]'s
+# atol = 1e-9                   # absolute tolerance of the objective's runs, > 0; default [simulation]'s
 """
 
 _INT_MIN = {

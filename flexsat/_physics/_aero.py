@@ -88,6 +88,21 @@ TABLE = {
     "earth_rate": "number",
 }
 
+AERO_TOML_EXAMPLE = """\
+[aero]                          # optional: aerodynamic torque and boom drag (off unless given)
+reference_density = 1.170e-14   # rho0 (kg/m^3), > 0, exponential atmosphere ...
+reference_altitude = 800e3      # h0 (m)
+scale_height = 124.64e3         # H (m), > 0 (defaults: Vallado Table 8-4, 800-900 km band)
+# density_table = [[300e3, 2.4e-11], [500e3, 5.2e-13], [900e3, 5.0e-15]]  # ... or [altitude (m), density (kg/m^3)] rows, >= 2, altitudes increasing
+drag_coefficient = 2.2          # C_D, > 0
+hub_size = [0.8, 0.6, 0.9]      # hub box sides along x1, x2, x3 (m), >= 0 (~ the default hub's inertia)
+hub_offset = [0.0, 0.0, 0.0]    # box centre relative to the hub's centre of mass (m)
+boom_diameter = 0.0127          # d (m), >= 0
+tip_diameter = 0.2              # tip spheres' diameter D (m), >= 0
+corotating = false              # subtract the corotating atmosphere omega_E e_z x r
+earth_rate = 7.2921159e-5       # omega_E (rad/s), Earth rotation rate
+"""
+
 
 class ExponentialAtmosphere(eqx.Module):
     """rho(h) = rho0 exp(-(h - h0) / H).

@@ -100,6 +100,25 @@ TABLE = {
     "specific_heat": "number",
 }
 
+THERMAL_TOML_EXAMPLE = """\
+[thermal]                       # optional: solar thermal bending of the booms (off unless given)
+sun_model = "inertial"          # "inertial" (fixed sun_direction) or "annual" (mean Sun on day_of_year)
+sun_direction = [1.0, 0.0, 0.0] # vector to the Sun in ECI, non-zero (inertial model); +x: March equinox
+# day_of_year = 79.0            # days since 1 January 0h UT at t = 0, in [0, 366] (annual model)
+shadow_width = 7000.0           # width w of the smoothed shadow edge (m), > 0
+absorptivity = 0.3              # solar absorptivity alpha_s, in [0, 1] (bare BeCu; ~0.1 silver plated)
+emissivity = 0.05               # infrared emissivity eps, in [0, 1]
+solar_flux = 1361.0             # S (W/m^2), >= 0, at 1 AU
+expansion_coefficient = 17.0e-6 # alpha_T (1/K), BeCu
+conductivity = 105.0            # k (W/m/K), > 0, BeCu C17200
+wall_thickness = 6.0e-5         # h (m), in (0, R]
+tube_radius = 6.35e-3           # R (m), > 0 (12.7 mm STEM)
+mean_temperature = 300.0        # T_m (K), > 0, of the radiation linearisation
+# time_constant = 1.33          # tau (s), > 0; default rho c h / (k h / R^2 + 4 eps sigma T_m^3)
+density = 8250.0                # rho (kg/m^3), > 0, BeCu: only for the default time constant
+specific_heat = 420.0           # c (J/kg/K), > 0, BeCu: only for the default time constant
+"""
+
 
 class ThermalBending(Load):
     """Solar thermal bending of both booms (module docstring), an optional ``Load`` with four

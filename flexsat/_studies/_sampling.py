@@ -52,6 +52,23 @@ _MC_KEYS: dict[str, tuple[str, Any]] = {
     "step": ("str", "auto"),
 }
 STEP_MODES = ("auto", "fixed", "adaptive")
+
+MONTECARLO_TOML_EXAMPLE = """\
+[montecarlo]                    # optional: `flexsat montecarlo` (a dispersion study)
+samples = 1000                  # number of samples (integer >= 1)
+seed = 0                        # random seed (integer >= 0): samples depend on (seed, index, path) only
+chunk_size = 32                 # samples per vmapped chunk (integer >= 1); memory grows with it
+series_saves = 101              # coarse time series kept per sample (integer >= 0; 0: summaries only)
+capture_threshold = 0.5         # rad, > 0: captured = final libration amplitude below this
+final_window = 0.25             # fraction of the run, in (0, 1], at its end, for the final amplitude
+step = "auto"                   # "fixed" (equal steps chosen and checked from the first chunk), "adaptive", or "auto" (fixed with exprk4)
+
+[montecarlo.dispersions]        # TOML path = {distribution, parameters}; values absolute
+"booms.tip_mass" = { distribution = "truncated_normal", mean = 5.0, std = 0.25, low = 0.0 }
+"booms.log_decrement" = { distribution = "lognormal", median = 0.03, sigma = 0.3 }
+"attitude.rates" = { distribution = "normal", mean = 0.0, std = 1e-4 }
+"orbit.eccentricity" = { distribution = "uniform", low = 0.0, high = 0.01 }
+"""
 _INT_MIN = {"samples": 1, "seed": 0, "chunk_size": 1, "series_saves": 0}
 
 
