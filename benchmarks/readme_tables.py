@@ -1,8 +1,8 @@
-"""Regenerate the README's benchmark tables from ``benchmarks/results/*.json``.
+"""Regenerate the benchmark tables of the documentation from ``benchmarks/results/*.json``.
 
-Run from the repository root: ``python -m benchmarks tables``. Each table sits in the README
-between ``<!-- table:NAME -->`` and ``<!-- /table:NAME -->``; only the tables whose JSON exists
-are rewritten (the file is replaced atomically).
+Run from the repository root: ``python -m benchmarks tables``. Each table sits in
+``docs/benchmarks.md`` between ``<!-- table:NAME -->`` and ``<!-- /table:NAME -->``; only the
+tables whose JSON exists are rewritten (the file is replaced atomically).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from flexsat._files import write_text
 
 from ._common import RESULTS
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+PAGE = Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md"
 
 
 def solvers_table(data: dict) -> str:
@@ -43,17 +43,22 @@ def solvers_table(data: dict) -> str:
 TABLES = {"solvers": solvers_table}
 
 
-def main(argv=None) -> int:
-    text = README.read_text(encoding="utf-8")
-    for name, render in TABLES.items():
+def render(text: str) -> str:
+    """`text` with every table whose results exist rewritten between its markers."""
+    for name, table in TABLES.items():
         source = RESULTS / f"{name}.json"
         start, end = f"<!-- table:{name} -->", f"<!-- /table:{name} -->"
         if not source.exists() or start not in text:
             continue
         head, rest = text.split(start, 1)
         _, tail = rest.split(end, 1)
-        body = render(json.loads(source.read_text(encoding="utf-8")))
+        body = table(json.loads(source.read_text(encoding="utf-8")))
         text = f"{head}{start}\n{body}\n{end}{tail}"
-        print(f"README: table {name} from {source}")
-    write_text(README, text)
+    return text
+
+
+def main(argv=None) -> int:
+    text = render(PAGE.read_text(encoding="utf-8"))
+    write_text(PAGE, text)
+    print(f"{PAGE.relative_to(PAGE.parents[1])}: tables {', '.join(TABLES)} from {RESULTS}")
     return 0

@@ -14,7 +14,8 @@ from flexsat._studies import _stability as stab
 from flexsat.cli import main
 
 N_RATE = float(fs.Orbit().mean_motion)
-README = Path(__file__).parents[2] / "README.md"
+# The stability-map page of the documentation (these examples were the README's).
+README = Path(__file__).parents[2] / "docs" / "studies" / "stability.md"
 
 
 def _boom_inertia(length, boom_mass, tip_mass, r1):

@@ -1,0 +1,101 @@
+site_name: flexsat
+site_description: Differentiable simulator of gravity-gradient satellites with flexible booms (Kharitonova 1966), in JAX
+repo_name: flexsat
+docs_dir: docs
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+    - search.suggest
+  palette:
+    - scheme: default
+      primary: indigo
+      toggle:
+        icon: material/brightness-7
+        name: dark mode
+    - scheme: slate
+      primary: indigo
+      toggle:
+        icon: material/brightness-4
+        name: light mode
+
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.details
+
+# Built at build time by the hooks: reference/configuration.md, reference/cli.md, api/*.md (from
+# the code), and the notebooks of notebooks/ (rendered with their stored outputs).
+hooks:
+  - tools/docs_hooks.py
+
+plugins:
+  - search
+  - mkdocs-jupyter:
+      include: ["*.ipynb"]
+      execute: false
+      include_source: true
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: null
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: false
+            show_signature_annotations: true
+            separate_signature: true
+            members_order: source
+            show_bases: false
+            merge_init_into_class: true
+            heading_level: 2
+
+exclude_docs: |
+  figures/*.py
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - The model: model.md
+  - Studies:
+      - Identification (fit): studies/fit.md
+      - Design: studies/design.md
+      - Sensitivities: studies/sensitivity.md
+      - Monte Carlo: studies/montecarlo.md
+      - Stability maps: studies/stability.md
+  - Beyond the paper:
+      - Overview: beyond/overview.md
+      - Root springs and dashpots: beyond/root_springs.md
+      - Solar thermal bending: beyond/thermal.md
+      - Aerodynamic torque: beyond/aero.md
+      - Active damping and guidance: beyond/control.md
+      - Stability maps: beyond/stability.md
+  - Notebooks:
+      - Getting started: notebooks/01_getting_started.ipynb
+      - Fit and design: notebooks/02_fit_and_design.ipynb
+      - Monte Carlo: notebooks/03_monte_carlo.ipynb
+      - Beyond the paper: notebooks/04_beyond_the_paper.ipynb
+  - Reference:
+      - Configuration: reference/configuration.md
+      - Command line: reference/cli.md
+      - "API: physics": api/physics.md
+      - "API: simulation": api/numerics.md
+      - "API: studies": api/studies.md
+      - "API: interface": api/interface.md
+  - Verification:
+      - Verification: verification.md
+      - Cross-check with the seed: seed_crosscheck.md
+  - Benchmarks: benchmarks.md
+  - Design notes:
+      - Architecture: architecture.md
+      - Integrators: integrators.md
+      - Reliability: reliability.md

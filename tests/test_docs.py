@@ -1,0 +1,125 @@
+"""The documentation site: ``mkdocs build --strict`` succeeds (every page, link, generated
+reference and API entry resolves), the generated references cover the code, and the committed
+benchmark tables are those their results give."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import re
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "tools")]
+import docs_hooks  # noqa: E402
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(
+    importlib.util.find_spec("mkdocs") is None,
+    reason="mkdocs is not installed (the docs extra: pip install -e '.[docs]')",
+)
+def test_mkdocs_build_strict(tmp_path):
+    """The whole site builds in strict mode (a warning, e.g. a broken link or an unresolved API
+    name, fails it), with the generated pages, the notebooks and the figures in it."""
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
+    site = tmp_path / "site"
+    cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "-f", str(ROOT / "mkdocs.yml")]
+    proc = subprocess.run(
+        [*cmd, "--site-dir", str(site)],
+        cwd=tmp_path,  # mkdocs-jupyter keeps its cache in the working directory
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
+    config = (site / "reference" / "configuration" / "index.html").read_text()
+    assert "bending_stiffness" in config and "capture_threshold" in config
+    assert "--grid" in (site / "reference" / "cli" / "index.html").read_text()
+    api = (site / "api" / "numerics" / "index.html").read_text()
+    assert "flexsat.simulate" in api and "max_steps" in api  # a docstring, rendered
+    notebook = (site / "notebooks" / "02_fit_and_design" / "index.html").read_text()
+    assert "standard errors" in notebook and "data:image/png;base64" in notebook  # outputs
+    for png in (ROOT / "docs" / "figures").glob("*.png"):
+        assert (site / "figures" / png.name).exists(), png.name
+
+
+def test_configuration_reference_covers_the_schema():
+    """Every key the configuration parser accepts has a row with its type, default and a
+    description (unit, range) in the generated reference."""
+    from flexsat import _schema
+    from flexsat._studies import _sampling
+
+    page = docs_hooks.config_reference()
+    tables = dict(_schema._SCHEMA, montecarlo=dict(_sampling._MC_KEYS))
+    for table, keys in tables.items():
+        section = page.split(f"## `[{table}]`", 1)[1].split("\n## ", 1)[0]
+        for key in keys:
+            row = re.search(rf"^\| `{key}` \| (.*?) \| (.*?) \| (.*?) \|$", section, re.M)
+            assert row, f"{table}.{key}: no row"
+            assert all(cell.strip() for cell in row.groups()), f"{table}.{key}: empty cell"
+    # Defaults as the parser applies them (an independent reading of the default TOML).
+    assert "| `tip_mass` | number | `5.0` |" in page
+    assert "| `saves` | integer >= 2 | `1001` |" in page
+
+
+def test_annotated_examples_parse():
+    """The annotated TOML examples the reference reads are valid configuration tables."""
+    from flexsat._physics import _aero, _control, _thermal
+    from flexsat._studies import _sampling
+    from flexsat.config import parse_config
+
+    text = "\n".join(
+        [
+            _aero.AERO_TOML_EXAMPLE,
+            _thermal.THERMAL_TOML_EXAMPLE,
+            _control.CONTROL_TOML_EXAMPLE,
+            _sampling.MONTECARLO_TOML_EXAMPLE,
+        ]
+    )
+    cfg = parse_config(tomllib.loads(text))
+    assert cfg.montecarlo is not None and cfg.montecarlo.samples == 1000
+
+
+def test_cli_reference_covers_the_parser():
+    """Every command and option of the command line appears in the generated reference."""
+    import argparse
+
+    from flexsat.cli import _parser
+
+    page = docs_hooks.cli_reference()
+    sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for name, parser in sub.choices.items():
+        section = page.split(f"## flexsat {name}\n", 1)[1].split("\n## ", 1)[0]
+        for action in parser._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue  # -h, --help: said once at the top of the page
+            for flag in action.option_strings:
+                assert flag in section, f"flexsat {name} {flag}"
+
+
+def test_api_pages_list_every_public_name():
+    """The API pages list every public name of ``flexsat`` but the ``io`` module itself."""
+    import flexsat
+
+    text = "".join(docs_hooks.api_page(*spec) for spec in docs_hooks.API_PAGES.values())
+    for name, (_, attr) in flexsat._PUBLIC.items():
+        if attr is not None:
+            assert f"heading: flexsat.{name}\n" in text, name
+
+
+def test_benchmark_tables_are_current():
+    """The tables between markers in docs/benchmarks.md are those ``python -m benchmarks
+    tables`` renders from benchmarks/results."""
+    from benchmarks.readme_tables import PAGE, render
+
+    text = PAGE.read_text(encoding="utf-8")
+    assert "<!-- table:solvers -->" in text
+    assert render(text) == text

@@ -1,0 +1,379 @@
+"""mkdocs hooks: the documentation pages generated from the code at build time.
+
+``mkdocs.yml`` names this file under ``hooks:``. On every build it adds these pages (they are
+not files in ``docs/``):
+
+- ``reference/configuration.md``: every key of every TOML table, from the schema
+  (``flexsat._schema._SCHEMA`` and the ``[montecarlo]`` keys of ``flexsat._studies._sampling``)
+  with its type, default, and the unit and range stated in the annotated configuration texts
+  (``flexsat config --default`` and the tables' examples) or beside the models' defaults;
+- ``reference/cli.md``: every command and option of the ``flexsat`` command line, from its
+  argparse parser;
+- ``api/*.md``: one page per layer listing every public name of ``flexsat`` (``flexsat._PUBLIC``)
+  for mkdocstrings, which renders the docstrings.
+
+Run ``python tools/docs_hooks.py DIR`` to write the generated pages into DIR to read them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # mkdocs loads this file by path; flexsat is the checkout's
+    sys.path.insert(0, str(ROOT))
+
+CONFIG_PAGE = "reference/configuration.md"
+CLI_PAGE = "reference/cli.md"
+
+# API pages: page -> (title, the module prefixes of flexsat._PUBLIC it lists, introduction).
+API_PAGES = {
+    "api/physics.md": (
+        "Physics",
+        ("._physics",),
+        "The model: satellite, orbit, modes, coefficients, dynamics, observables, loads and "
+        "control laws. Pure JAX functions of equinox Modules.",
+    ),
+    "api/numerics.md": (
+        "Simulation and linearisation",
+        ("._numerics",),
+        "Integration (`solve`, the pure core; `simulate`, the checked entry point), solver "
+        "settings, equilibria, linearisation and natural modes, the parameter registry.",
+    ),
+    "api/studies.md": (
+        "Studies",
+        ("._studies", "._montecarlo"),
+        "Identification, design, sensitivities, stability maps and Monte Carlo dispersion studies.",
+    ),
+    "api/interface.md": (
+        "Configuration, files and figures",
+        (".io", ".plots", ".config"),
+        "The interface layer: configuration files, results files and figures.",
+    ),
+}
+
+GENERATED = (CONFIG_PAGE, CLI_PAGE, *API_PAGES)
+
+# Folders of the repository served in the site at the same path (the notebooks, rendered with
+# their stored outputs by mkdocs-jupyter; the tests, as source files the verification page links).
+MOUNTED = {"notebooks": "*.ipynb", "tests": "**/test_*.py"}
+
+
+def mounted_files() -> list[str]:
+    """The repository files served in the site, as paths relative to the repository root."""
+    out = []
+    for folder, pattern in MOUNTED.items():
+        out += sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / folder).glob(pattern))
+    return out
+
+
+def resolves(link: str) -> bool:
+    """Whether a path relative to docs/ names a page or file of the built site."""
+    import posixpath
+
+    path = posixpath.normpath(link)
+    return (ROOT / "docs" / path).exists() or path in GENERATED or path in mounted_files()
+
+
+_KIND_TEXT = {
+    "number": "number",
+    "vector": "list of numbers",
+    "number_or_vector": "number or list of numbers",
+    "int": "integer",
+    "str": "string",
+    "str_list": "list of strings",
+    "bounds": "table {name = [lower, upper]}",
+    "bool": "boolean",
+    "matrix": "list of rows of numbers",
+}
+
+_TABLE_TEXT = {
+    "hub": "The rigid hub.",
+    "booms": "The two booms (identical) and their tip masses.",
+    "orbit": "The Keplerian orbit; the orientation angles only serve the environment models.",
+    "attitude": "The nominal attitude and the initial conditions.",
+    "simulation": "Run length, output times and the integrator.",
+    "design": "Optional: `flexsat design` (gradient-based boom sizing). See "
+    "[Design](../studies/design.md).",
+    "aero": "Optional: aerodynamic torque and boom drag. See "
+    "[Aerodynamic torque](../beyond/aero.md).",
+    "thermal": "Optional: solar thermal bending of the booms. See "
+    "[Thermal bending](../beyond/thermal.md).",
+    "control": "Optional: rate damping, a bias wheel, a magnetic damper. See "
+    "[Active damping](../beyond/control.md).",
+    "montecarlo": "Optional: a Monte Carlo dispersion study (`flexsat montecarlo`). See "
+    "[Monte Carlo](../studies/montecarlo.md).",
+}
+
+_KEY_LINE = re.compile(r"^#?\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*?)\s*(?:#\s*(.*))?$")
+
+
+def toml_comments(text: str) -> dict[str, dict[str, str]]:
+    """table -> key -> the comment beside the key in an annotated TOML text (commented-out keys
+    included; a comment-only line indented under a key continues that key's comment)."""
+    out: dict[str, dict[str, str]] = {}
+    table, last = None, None
+    for line in text.splitlines():
+        head = re.match(r"^\[([A-Za-z_.]+)\]", line)
+        if head:
+            table, last = head.group(1), None
+            out.setdefault(table, {})
+            continue
+        if table is None:
+            continue
+        cont = re.match(r"^#\s{8,}#\s*(.*)$", line)
+        if cont and last is not None:
+            out[table][last] += " " + cont.group(1).strip()
+            continue
+        m = _KEY_LINE.match(line)
+        if m and (not line.startswith("#") or m.group(3)):
+            key, comment = m.group(1), (m.group(3) or "").strip()
+            out[table][key] = comment
+            last = key
+        else:
+            last = None
+    return out
+
+
+def _value(v) -> str:
+    if v is None:
+        return "none (optional)"
+    if isinstance(v, bool):
+        return "`true`" if v else "`false`"
+    if isinstance(v, str):
+        return f'`"{v}"`'
+    if isinstance(v, float) and math.isfinite(v) and v != 0 and not 1e-3 <= abs(v) < 1e6:
+        return f"`{v:.10g}`"
+    if isinstance(v, dict):
+        return "`{" + ", ".join(f"{k} = {list(b)}" for k, b in v.items()) + "}`"
+    return f"`{v}`"
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").strip()
+
+
+def config_reference() -> str:
+    """The configuration reference page (Markdown)."""
+    from flexsat import _schema
+    from flexsat._physics import _aero, _control, _thermal
+    from flexsat._studies import _sampling
+
+    comments = toml_comments(_schema.DEFAULT_TOML)
+    for example in (
+        _schema.DESIGN_TOML_EXAMPLE,
+        _control.CONTROL_TOML_EXAMPLE,
+        _aero.AERO_TOML_EXAMPLE,
+        _thermal.THERMAL_TOML_EXAMPLE,
+        _sampling.MONTECARLO_TOML_EXAMPLE,
+    ):
+        comments.update(toml_comments(example))
+    defaults = {table: dict(body) for table, body in _schema._DEFAULTS.items()}
+    defaults["design"] = toml_comments_values(_schema.DESIGN_TOML_EXAMPLE).get("design", {})
+    defaults["control"] = toml_comments_values(_control.CONTROL_TOML_EXAMPLE).get("control", {})
+    defaults["aero"] = dict(_aero.DEFAULTS)
+    defaults["thermal"] = dict(_thermal.DEFAULTS)
+    schema = {table: dict(kinds) for table, kinds in _schema._SCHEMA.items()}
+    schema["montecarlo"] = {k: kind for k, (kind, _) in _sampling._MC_KEYS.items()}
+    defaults["montecarlo"] = {k: d for k, (_, d) in _sampling._MC_KEYS.items()}
+    int_min = dict(_schema._INT_MIN)
+    int_min.update({f"montecarlo.{k}": v for k, v in _sampling._INT_MIN.items()})
+
+    out = [
+        "# Configuration reference",
+        "",
+        "<!-- Generated at build time by tools/docs_hooks.py from flexsat/_schema.py; "
+        "do not edit. -->",
+        "",
+        "A configuration is a TOML file of the tables below, in SI units (kg, m, s, N m^2) and "
+        "radians. Every key is optional: a key not given takes its default, and the optional "
+        "tables are off unless given. `flexsat config --default` prints the default with "
+        "comments; `flexsat config FILE` checks a file and prints it in full. A wrong key, type "
+        "or value is refused with one line naming the field and its allowed range.",
+        "",
+        "This page is generated from the configuration's schema: the key names and types are "
+        "the ones the parser checks, the defaults the ones it applies. The `[design]` "
+        "table's values are those of an example (`flexsat.config.DESIGN_TOML_EXAMPLE`).",
+        "",
+    ]
+    for table, kinds in schema.items():
+        out += [f"## `[{table}]`", "", _TABLE_TEXT.get(table, ""), ""]
+        out += ["| key | type | default | unit, range and meaning |", "| --- | --- | --- | --- |"]
+        for key, kind in kinds.items():
+            kind_text = _KIND_TEXT.get(kind, kind)
+            name = f"{table}.{key}"
+            if name in int_min:
+                kind_text = f"integer >= {int_min[name]}"
+            if key in defaults.get(table, {}):
+                value = defaults[table][key]
+                default = _value(value)
+                if table == "design":
+                    default += " *example*"
+            elif table == "simulation" and key == "duration":
+                default = "none (give `orbits` or `duration`)"
+            else:
+                default = "none (optional)"
+            note = comments.get(table, {}).get(key, "")
+            out.append(f"| `{key}` | {kind_text} | {_cell(default)} | {_cell(note)} |")
+        out.append("")
+        if table == "montecarlo":
+            out += _montecarlo_dispersions(_sampling)
+    return "\n".join(out) + "\n"
+
+
+def toml_comments_values(text: str) -> dict:
+    """The values of an annotated TOML example (commented-out keys excluded)."""
+    import tomllib
+
+    return tomllib.loads(text)
+
+
+def _montecarlo_dispersions(sampling) -> list[str]:
+    out = [
+        "### `[montecarlo.dispersions]`",
+        "",
+        "One entry per dispersed quantity: its TOML path as the key (quoted, e.g. "
+        '`"booms.tip_mass"`), and a table `{distribution = ..., ...}` with the distribution\'s '
+        "parameters (absolute values). A vector path disperses each component.",
+        "",
+        "| distribution | parameters | optional |",
+        "| --- | --- | --- |",
+    ]
+    for name, (required, optional) in sampling._DIST_PARAMS.items():
+        req = ", ".join(f"`{p}`" for p in required)
+        opt = ", ".join(f"`{p}`" for p in optional) or "-"
+        out.append(f"| `{name}` | {req} | {opt} |")
+    out += ["", "The paths that can be dispersed:", ""]
+    out.append(", ".join(f"`{p}`" for p in sampling.DISPERSIBLE))
+    out.append("")
+    return out
+
+
+def _fixed_width(prog):
+    return argparse.HelpFormatter(prog, width=90)
+
+
+def cli_reference() -> str:
+    """The command-line reference page (Markdown), from ``flexsat.cli``'s parser."""
+    from flexsat import cli
+
+    parser = cli._parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    helps = {a.dest: a.help for a in sub._choices_actions}
+    out = [
+        "# Command-line reference",
+        "",
+        "<!-- Generated at build time by tools/docs_hooks.py from flexsat/cli.py; do not edit. -->",
+        "",
+        f"`flexsat COMMAND ...`: {parser.description} `flexsat --version` prints the version; "
+        "`flexsat COMMAND --help` prints a command's options.",
+        "",
+        f"Exit status: {cli.EPILOG.removeprefix('exit status: ')}.",
+        "",
+        "| command | what it does |",
+        "| --- | --- |",
+    ]
+    for name in sub.choices:
+        out.append(f"| [`{name}`](#flexsat-{name}) | {_cell(helps.get(name) or '')} |")
+    out.append("")
+    for name, p in sub.choices.items():
+        p.formatter_class = _fixed_width
+        usage = "\n".join(
+            line.removeprefix("       ") for line in p.format_usage().splitlines()
+        ).removeprefix("usage: ")
+        out += [f"## flexsat {name}", "", (helps.get(name) or "").capitalize() + ".", ""]
+        out += ["```text", usage, "```", ""]
+        out += ["| argument | default | meaning |", "| --- | --- | --- |"]
+        for action in p._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            if action.option_strings:
+                flags = ", ".join(action.option_strings)
+                if action.nargs != 0 and not isinstance(action, argparse.BooleanOptionalAction):
+                    flags += " " + (action.metavar or action.dest.upper())
+            else:
+                flags = action.dest.upper() + (" (optional)" if action.nargs == "?" else "")
+            meaning = action.help or ""
+            if action.choices:
+                meaning += (" " if meaning else "") + "one of " + ", ".join(action.choices)
+            if action.required and action.option_strings:
+                meaning += " (required)"
+            if action.default is None or action.default is False or action.nargs == 0:
+                default = "-"
+            else:
+                default = f"`{action.default}`"
+            out.append(f"| `{_cell(flags)}` | {_cell(default)} | {_cell(meaning)} |")
+        out.append("")
+    return "\n".join(out) + "\n"
+
+
+def api_page(title: str, prefixes: tuple[str, ...], intro: str) -> str:
+    """An API page: an mkdocstrings entry for each public name whose module starts with one of
+    `prefixes` (``flexsat._PUBLIC``: the names ``import flexsat`` gives)."""
+    import flexsat
+
+    out = [f"# {title}", "", intro, "", "Every name here is `flexsat.NAME`.", ""]
+    by_module: dict[str, list[str]] = {}
+    for name, (module, attr) in flexsat._PUBLIC.items():
+        if attr is None or not module.startswith(prefixes):
+            continue
+        by_module.setdefault(module, []).append((name, attr))
+    for module, names in by_module.items():
+        for name, attr in names:
+            path = f"flexsat{module}.{attr}"
+            out += [f"::: {path}", "    options:", f"      heading: flexsat.{name}", ""]
+    return "\n".join(out) + "\n"
+
+
+def pages() -> dict[str, str]:
+    """Every generated page: path under docs/ -> Markdown."""
+    out = {CONFIG_PAGE: config_reference(), CLI_PAGE: cli_reference()}
+    for page, spec in API_PAGES.items():
+        out[page] = api_page(*spec)
+    return out
+
+
+def tests_list() -> str:
+    """A Markdown list of the test files, each linked, with its docstring's first line."""
+    import ast
+
+    out = []
+    for path in mounted_files():
+        if not path.startswith("tests/"):
+            continue
+        doc = ast.get_docstring(ast.parse((ROOT / path).read_text(encoding="utf-8"))) or ""
+        first = " ".join(doc.split("\n\n")[0].split())
+        out.append(f"- [`{path}`]({path}): {first}")
+    return "\n".join(out)
+
+
+def on_files(files, config):
+    """mkdocs hook: add the generated pages and the mounted repository files to the build (before
+    mkdocs-jupyter looks for notebooks among the files: hence the priority)."""
+    from mkdocs.structure.files import File
+
+    for path, text in pages().items():
+        files.append(File.generated(config, path, content=text))
+    for path in mounted_files():
+        files.append(File(path, str(ROOT), config["site_dir"], config["use_directory_urls"]))
+    return files
+
+
+on_files.mkdocs_priority = 100  # what mkdocs.plugins.event_priority(100) sets
+
+
+def on_page_markdown(markdown, page, config, files):
+    """mkdocs hook: fill the ``<!-- list:tests -->`` marker with the list of test files."""
+    return markdown.replace("<!-- list:tests -->", tests_list())
+
+
+if __name__ == "__main__":
+    target = Path(sys.argv[1] if len(sys.argv) > 1 else "generated-docs")
+    for path, text in pages().items():
+        (target / path).parent.mkdir(parents=True, exist_ok=True)
+        (target / path).write_text(text, encoding="utf-8")
+        print(target / path)
