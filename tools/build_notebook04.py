@@ -2,7 +2,8 @@
 
 Usage: ``python tools/build_notebook04.py PART.py ...`` (in order). Cells are separated by lines
 ``# %%``; ``# %% [markdown]`` cells hold their text as ``# `` comment lines. The notebook is
-written unexecuted; the test suite executes it (nbmake).
+written unexecuted: ``python tools/execute_notebooks.py`` then stores its outputs for the
+documentation site (the test suite re-executes it with nbmake).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ non-ideal attachment of the stabilizers, the bending of the booms by solar heati
 passive orientation under external torques, and the stability of active damping and guidance
 systems when the booms deform. flexsat has each of them as a model option, off by default and
 switched on by a TOML table (or a keyword of `flexsat.simulate`), differentiable like the rest.
-This notebook shows each effect on the default satellite; the README has a section per effect and
+This notebook shows each effect on the default satellite; the documentation site has a page per effect and
 the tests check each against a closed form or an independent formulation.
 """
 
