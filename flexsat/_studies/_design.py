@@ -47,7 +47,7 @@ from .._numerics._simulate import solve
 from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
 from .._physics._observables import observables
-from ._optim import optimizer_by_name, optimizer_step
+from ._optim import init_state, optimizer_by_name, optimizer_step
 from ._sensitivity import natural_frequencies
 
 OBJECTIVES = ("rms_pointing", "peak_pointing", "tip_deflection")
@@ -278,7 +278,7 @@ def design(
     prev_x = x0
     prev_viol = np.inf
     for _ in range(int(outer_steps)):
-        state = opt.init(z)
+        state = init_state(opt, z)
         for _ in range(int(inner_steps)):
             z_new, state, value, grad = _step(
                 opt,

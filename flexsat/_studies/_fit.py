@@ -51,7 +51,7 @@ from .._numerics._simulate import solve
 from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
 from .._physics._observables import OBSERVABLES, observables
-from ._optim import optimizer_by_name, optimizer_step
+from ._optim import init_state, optimizer_by_name, optimizer_step
 
 _ANGLES = ("pitch", "yaw", "roll")
 
@@ -428,7 +428,7 @@ def fit(
     for frac in stages:
         t_end = jnp.asarray(frac * t_last)
         stage_ends.append(frac * t_last)
-        state = opt.init(z)
+        state = init_state(opt, z)
         best_z, best_loss = z, np.inf
         stall, converged = 0, False
         prev = np.inf

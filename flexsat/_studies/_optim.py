@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 
 import jax
+import jax.numpy as jnp
 import optax
 
 
@@ -16,6 +17,18 @@ def optimizer_by_name(name: str, learning_rate: float):
     if name == "adam":
         return optax.adam(learning_rate)
     raise ValueError(f"optimizer = {name!r}: must be 'lbfgs' or 'adam'")
+
+
+def init_state(opt, z):
+    """The optimizer's initial state with every leaf strongly typed.
+
+    optax's L-BFGS starts with weakly typed scalars (count, value, line-search state) that its
+    first update returns strongly typed; a jitted step taking the initial state would then be
+    traced and compiled a second time on its second call. A compile of the fit's or the design's
+    step (a gradient through a whole solve) takes tens of seconds, so the state is made strong
+    from the start.
+    """
+    return jax.tree.map(lambda x: jnp.asarray(x, dtype=jnp.result_type(x)), opt.init(z))
 
 
 def optimizer_step(opt, z, state, f, is_lbfgs):
