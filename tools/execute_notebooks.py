@@ -1,7 +1,7 @@
 """Execute the notebooks and store their outputs, for the documentation site.
 
 Usage, from the repository root: ``python tools/execute_notebooks.py [NOTEBOOK.ipynb ...]``
-(default: every ``notebooks/*.ipynb``). Each notebook runs top to bottom in a fresh kernel in
+(default: every ``notebooks/*.ipynb``; ``--clean NOTEBOOK.ipynb ...`` only cleans). Each notebook runs top to bottom in a fresh kernel in
 ``notebooks/`` and is written back with its outputs, without the noise that would change on every
 run: no execution timings, no widget state, no interpreter version. The site (mkdocs-jupyter,
 ``execute: false``) renders the stored outputs; the test suite re-executes the notebooks (nbmake)
@@ -24,12 +24,20 @@ from flexsat._files import write_text  # noqa: E402
 
 
 def clean(nb) -> None:
-    """Drop the metadata that changes from run to run or machine to machine."""
+    """Drop the metadata that changes from run to run or machine to machine, and the library
+    warnings on stderr that name files of this machine's installation."""
     nb.metadata.pop("widgets", None)
     nb.metadata.pop("language_info", None)
     for cell in nb.cells:
         cell.metadata.pop("execution", None)
-        for output in cell.get("outputs", []):
+        if cell.cell_type != "code":
+            continue
+        cell.outputs = [
+            o
+            for o in cell.outputs
+            if not (o.get("name") == "stderr" and "site-packages" in "".join(o.get("text", "")))
+        ]
+        for output in cell.outputs:
             output.pop("transient", None)
 
 
@@ -52,6 +60,12 @@ def execute(path: Path) -> float:
 
 
 def main(argv: list[str]) -> int:
+    if argv[:1] == ["--clean"]:  # only clean the stored outputs
+        for path in argv[1:]:
+            nb = nbformat.read(path, as_version=4)
+            clean(nb)
+            write_text(Path(path), nbformat.writes(nb) + "\n")
+        return 0
     paths = [Path(p) for p in argv] or sorted((ROOT / "notebooks").glob("*.ipynb"))
     for path in paths:
         wall = execute(path)
