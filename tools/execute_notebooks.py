@@ -10,6 +10,7 @@ without touching the files.
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from pathlib import Path
@@ -32,13 +33,20 @@ def clean(nb) -> None:
         cell.metadata.pop("execution", None)
         if cell.cell_type != "code":
             continue
-        cell.outputs = [
-            o
-            for o in cell.outputs
-            if not (o.get("name") == "stderr" and "site-packages" in "".join(o.get("text", "")))
-        ]
+        cell.outputs = [o for o in cell.outputs if not _noise(o)]
         for output in cell.outputs:
             output.pop("transient", None)
+
+
+def _noise(output) -> bool:
+    """A library warning naming installed files, or the bare repr of an object with its memory
+    address (``<matplotlib.legend.Legend at 0x7f...>``, the value of a plotting call)."""
+    if output.get("name") == "stderr":
+        return "site-packages" in "".join(output.get("text", ""))
+    data = output.get("data", {})
+    if output.get("output_type") == "execute_result" and set(data) == {"text/plain"}:
+        return re.fullmatch(r"<.* at 0x[0-9a-f]+>", "".join(data["text/plain"])) is not None
+    return False
 
 
 def execute(path: Path) -> float:

@@ -1,4 +1,4 @@
-"""The optional [aero] load: atmosphere, drag torque and generalized forces (issue 5 item 3).
+"""The optional [aero] load: atmosphere, drag torque and generalized forces.
 
 Independent references: the closed-form torque of a rigid dumbbell (box faces, uniform
 cylinders, spheres summed by hand), a brute-force numpy discretisation of the deformed, rotating

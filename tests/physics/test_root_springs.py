@@ -1,4 +1,4 @@
-"""Root rotational springs and dashpots (issue 5 item 1, ``root_springs``).
+"""Root rotational springs and dashpots (``booms.root_stiffness``, ``booms.root_damping``).
 
 References written here, independently of ``flexsat._spring_modes``:
 
