@@ -45,8 +45,10 @@ def test_mkdocs_build_strict(tmp_path):
     assert "--grid" in (site / "reference" / "cli" / "index.html").read_text()
     api = (site / "api" / "numerics" / "index.html").read_text()
     assert "flexsat.simulate" in api and "max_steps" in api  # a docstring, rendered
-    notebook = (site / "notebooks" / "02_fit_and_design" / "index.html").read_text()
-    assert "standard errors" in notebook and "data:image/png;base64" in notebook  # outputs
+    for name in ("01_getting_started", "02_fit_and_design", "03_monte_carlo"):
+        notebook = (site / "notebooks" / name / "index.html").read_text()
+        assert "data:image/png;base64" in notebook, name  # its stored figures
+    assert "stable: True" in (site / "notebooks" / "01_getting_started" / "index.html").read_text()
     for png in (ROOT / "docs" / "figures").glob("*.png"):
         assert (site / "figures" / png.name).exists(), png.name
 
