@@ -72,6 +72,7 @@ nav:
       - Sensitivities: studies/sensitivity.md
       - Monte Carlo: studies/montecarlo.md
       - Stability maps: studies/stability.md
+      - Linear models (linearize): linearize.md
   - Beyond the paper:
       - Overview: beyond/overview.md
       - Root springs and dashpots: beyond/root_springs.md
@@ -93,6 +94,7 @@ nav:
       - "API: interface": api/interface.md
   - Verification:
       - Verification: verification.md
+      - Closed forms: verification_closed_forms.md
       - Cross-check with the seed: seed_crosscheck.md
   - Benchmarks: benchmarks.md
   - Design notes:

@@ -340,8 +340,6 @@ def pages() -> dict[str, str]:
 # Pages that other work adds to docs/: each gets its nav entry (section, title) once its file
 # exists, so that the nav needs no edit when it lands.
 PENDING_NAV = {
-    "verification_closed_forms.md": ("Verification", "Closed forms"),
-    "linearize.md": ("Studies", "Linearization"),
     "outputs.md": ("Reference", "Output files"),
     "performance.md": ("Benchmarks", "Performance"),
 }
