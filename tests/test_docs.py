@@ -45,10 +45,12 @@ def test_mkdocs_build_strict(tmp_path):
     assert "--grid" in (site / "reference" / "cli" / "index.html").read_text()
     api = (site / "api" / "numerics" / "index.html").read_text()
     assert "flexsat.simulate" in api and "max_steps" in api  # a docstring, rendered
-    for name in ("01_getting_started", "02_fit_and_design", "03_monte_carlo"):
+    for name in ("01_getting_started", "03_monte_carlo", "04_beyond_the_paper"):
         notebook = (site / "notebooks" / name / "index.html").read_text()
         assert "data:image/png;base64" in notebook, name  # its stored figures
     assert "stable: True" in (site / "notebooks" / "01_getting_started" / "index.html").read_text()
+    fit = (site / "notebooks" / "02_fit_and_design" / "index.html").read_text()
+    assert "standard errors" in fit and "grid optimum" in fit
     for png in (ROOT / "docs" / "figures").glob("*.png"):
         assert (site / "figures" / png.name).exists(), png.name
 

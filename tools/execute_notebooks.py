@@ -39,10 +39,11 @@ def clean(nb) -> None:
 
 
 def _noise(output) -> bool:
-    """A library warning naming installed files, or the bare repr of an object with its memory
+    """A library warning naming installed files, XLA's slow-compile alarm, or the bare repr of an object with its memory
     address (``<matplotlib.legend.Legend at 0x7f...>``, the value of a plotting call)."""
     if output.get("name") == "stderr":
-        return "site-packages" in "".join(output.get("text", ""))
+        text = "".join(output.get("text", ""))
+        return "site-packages" in text or "slow_operation_alarm" in text  # XLA's compile timer
     data = output.get("data", {})
     if output.get("output_type") == "execute_result" and set(data) == {"text/plain"}:
         return re.fullmatch(r"<.* at 0x[0-9a-f]+>", "".join(data["text/plain"])) is not None
