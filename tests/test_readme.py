@@ -84,7 +84,8 @@ def test_setup_commands_and_ci():
 @pytest.mark.slow
 def test_readme_tour_runs_as_printed(tmp_path, monkeypatch, capsys):
     """The tour, as printed (about a minute on two cores): every command exits 0 and writes what
-    it says; the fit recovers the 5 kg tip mass the run was made with from the 6 kg guess."""
+    it says; the fit recovers the 5 kg tip mass the run was made with from the 6 kg guess (this is
+    also the command line's fit success path: exit 0, the JSON's estimate, the misfit fallen)."""
     monkeypatch.chdir(tmp_path)
     ran = []
     for block in _tour_blocks():
@@ -100,6 +101,8 @@ def test_readme_tour_runs_as_printed(tmp_path, monkeypatch, capsys):
     # Noise-free data from the 5 kg satellite: the estimate must come back to 5 kg (the
     # optimizer's tolerance, not the data, limits it).
     np.testing.assert_allclose(estimate, 5.0, rtol=1e-3)
+    assert fit["parameters"]["tip_mass"]["initial"] == 6.0
+    assert fit["final_loss"] < 1e-6 * fit["initial_loss"]
 
 
 @pytest.mark.slow

@@ -392,48 +392,6 @@ def test_dataset_without_config_text(tmp_path):
     assert plot_trajectory(back, tmp_path / "api.png").read_bytes()[:4] == b"\x89PNG"
 
 
-FIT_TRUTH_TOML = """\
-[booms]
-modes = 1
-tip_mass = {tip_mass}
-log_decrement = 0.03
-
-[attitude]
-angles = [0.02, 0.01, 0.0]
-modal_q = [0.2, 0.05, 0.2, 0.0]
-
-[simulation]
-orbits = 0.01
-saves = 41
-rtol = 1e-9
-atol = 1e-11
-solver = "tsit5"
-"""
-
-
-@pytest.mark.slow  # ~55 s on two cores (simulate, the fit and its Jacobian compile; Tsit5 compiles faster)
-def test_fit_cli_recovers_a_known_tip_mass(tmp_path, capsys):
-    """``flexsat fit`` on noise-free data that ``flexsat simulate`` wrote with tip mass 5 kg,
-    from a guess of 4 kg: exit 0, the JSON's estimate is the known value and the misfit fell."""
-    truth, guess = tmp_path / "truth.toml", tmp_path / "guess.toml"
-    truth.write_text(FIT_TRUTH_TOML.format(tip_mass=5.0))
-    guess.write_text(FIT_TRUTH_TOML.format(tip_mass=4.0))
-    data, out = tmp_path / "data.nc", tmp_path / "fit.json"
-    args = ["simulate", str(truth), "--out", str(data), "--no-plot", "--no-progress"]
-    assert main(args) == 0
-    capsys.readouterr()
-    args = ["fit", str(guess), str(data), "--params", "tip_mass", "--variables", "pitch"]
-    args += ["--sigma", "1e-4", "--out", str(out), "--no-plot", "--max-steps", "40"]
-    assert main(args) == 0, capsys.readouterr().err
-    res = json.loads(out.read_text())
-    tip = res["parameters"]["tip_mass"]
-    assert tip["initial"] == 4.0
-    # Noise-free data of the same model and solver: the truth to the solver's tolerance.
-    np.testing.assert_allclose(tip["estimate"], 5.0, rtol=1e-4)
-    assert res["final_loss"] < 1e-6 * res["initial_loss"]
-    assert "tip_mass" in capsys.readouterr().out
-
-
 DESIGN_CLI_TOML = """\
 [booms]
 modes = 1
