@@ -8,6 +8,10 @@ if len(sys.argv) > 1 and sys.argv[1] == "tables":
     from .readme_tables import main as tables_main
 
     sys.exit(tables_main(sys.argv[2:]))
+if len(sys.argv) > 1 and sys.argv[1] == "startup":
+    from .startup import main as startup_main
+
+    sys.exit(startup_main(sys.argv[2:]))
 if len(sys.argv) > 1 and sys.argv[1] == "solvers":
     from .solvers import main as solvers_main
 

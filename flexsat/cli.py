@@ -57,6 +57,7 @@ def _parser() -> argparse.ArgumentParser:
         epilog=EPILOG,
     )
     parser.add_argument("--version", action="store_true", help="print the version and exit")
+    _add_global_flags(parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("simulate", help="integrate the motion and write results (.nc) and a plot")
@@ -133,6 +134,35 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_global_flags(parser) -> None:
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress bars or notes on stderr (errors only)"
+    )
+    parser.add_argument(
+        "--verbose",
+        action="store_true",
+        help="also print the solver's statistics (steps, accepted, rejected, result) and the "
+        "compilation cache's hits",
+    )
+    parser.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="do not use the persistent compilation cache (also FLEXSAT_CACHE=0; its folder: "
+        "FLEXSAT_CACHE_DIR, default ~/.cache/flexsat)",
+    )
+
+
+def _progress(args, flag=None) -> bool:
+    """Progress on stderr: a command's own --progress/--no-progress, else when stderr is a
+    terminal (or FLEXSAT_PROGRESS=1, for tests and logs), never with --quiet."""
+    if flag is not None:
+        return bool(flag) and not args.quiet
+    forced = os.environ.get("FLEXSAT_PROGRESS", "").strip().lower()
+    if forced in ("0", "1"):
+        return forced == "1" and not args.quiet
+    return sys.stderr.isatty() and not args.quiet
+
+
 def _add_stability_parser(sub) -> None:
     p = sub.add_parser("stability", help="stability map over a grid of two parameters")
     p.add_argument("config", nargs="?", help="TOML configuration (default: the built-in one)")
@@ -202,7 +232,7 @@ def _simulate(args) -> int:
     check_outputs(
         {"--out": out, "--plot": None if args.no_plot else args.plot}, {"config": args.config}
     )
-    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    progress = _progress(args, args.progress)
     start = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -218,7 +248,8 @@ def _simulate(args) -> int:
     lines = [
         f"duration     {duration:.6g} s ({duration / float(cfg.orbit.period):.4g} orbits), "
         + f"{len(traj.time)} saves",
-        f"steps        {traj.num_steps} ({cfg.solver}, rtol {cfg.rtol:g}, atol {cfg.atol:g})",
+        f"steps        {traj.num_steps} ({cfg.solver}, rtol {cfg.rtol:g}, atol {cfg.atol:g})"
+        + (f": {traj.stats}" if args.verbose and traj.stats else ""),
         f"max |pitch|  {np.degrees(np.abs(traj.pitch).max()):.4g} deg",
         f"max |tip deflection| {np.abs(traj.tip_deflection).max():.4g} m",
         f"wall time    {wall:.2f} s (compilation included)",
@@ -289,12 +320,14 @@ def _plot(args) -> int:
 
 
 def _config_cmd(args) -> int:
+    if args.default or args.config is None:
+        from ._default_toml import DEFAULT_TOML  # no JAX: the text alone
+
+        print(DEFAULT_TOML, end="")
+        return EXIT_OK
     from . import config as _config
 
-    if args.default or args.config is None:
-        print(_config.DEFAULT_TOML, end="")
-    else:
-        print(_config.load_config(args.config).to_toml(), end="")
+    print(_config.load_config(args.config).to_toml(), end="")
     return EXIT_OK
 
 
@@ -323,7 +356,7 @@ def _montecarlo(args) -> int:
         raw = tomllib.loads(cfg.to_toml())
         raw["montecarlo"] = dataclasses.replace(cfg.montecarlo, **overrides).to_table()
         cfg = _config.parse_config(raw)
-    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    progress = _progress(args, args.progress)
     start = time.perf_counter()
     with warnings.catch_warnings():
         # The runner's warnings (chunks repaired, a faster solver) as one line each, at once.
@@ -646,14 +679,46 @@ def _on_signal(signum, frame):
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 
-def _run_command(args) -> int:
+def _needs_jax(args) -> bool:
+    return not (args.command == "config" and (args.default or args.config is None))
+
+
+def _setup_jax(args) -> None:
+    """64-bit JAX and, unless turned off, the persistent compilation cache (``_cache``)."""
+    from . import _cache
+
+    path = None if args.no_cache else _cache.cache_dir()
+    if path is not None:
+        # Before equinox is imported: its checks become NaN, not host callbacks, which JAX
+        # would not keep in the cache (docs/performance.md).
+        os.environ.setdefault("EQX_ON_ERROR", "nan")
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    if path is not None:
+        try:
+            _cache.enable(path)
+        except OSError as err:  # an unwritable cache folder slows the command, nothing more
+            print(f"flexsat: note: no compilation cache ({err})", file=sys.stderr)
+
+
+def _run_command(args) -> int:
+    if not _needs_jax(args):
+        return _COMMANDS[args.command](args)
+    _setup_jax(args)
     from ._numerics._simulate import IntegrationError
 
     try:
-        return _COMMANDS[args.command](args)
+        status = _COMMANDS[args.command](args)
+        if args.verbose:
+            from ._cache import COUNTS
+
+            print(
+                f"flexsat: compilation cache: {COUNTS['hits']} programs loaded, "
+                f"{COUNTS['misses']} compiled and saved" + ("" if not args.no_cache else " (off)"),
+                file=sys.stderr,
+            )
+        return status
     except IntegrationError as err:
         print(_one_line(err), file=sys.stderr)
         return EXIT_INTEGRATION

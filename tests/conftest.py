@@ -2,6 +2,9 @@ import gc
 import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# The command line keeps compiled programs in ~/.cache/flexsat by default; the tests do not
+# (tests/interface/test_startup.py turns it on in a folder of its own).
+os.environ.setdefault("FLEXSAT_CACHE", "0")
 
 import jax
 import pytest

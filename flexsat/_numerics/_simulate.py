@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import sys
+import time
 import warnings
 
 import diffrax
@@ -18,6 +20,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from diffrax._term import WrapTerm
 
 from .._physics._attitude import nominal_dcm
 from .._physics._checks import check_range, require_x64
@@ -38,7 +41,7 @@ from .._physics._observables import state_observables
 from .._physics._orbit import Orbit
 from .._physics._satellite import Satellite
 from ._exponential import linear_part
-from ._monitor import BudgetError, HostMonitor, RunMonitor, monitored
+from ._monitor import BudgetError, HostMonitor
 from ._settings import EXPONENTIAL_SOLVERS, SolverSettings, resolve_settings, run_length_s
 
 
@@ -97,6 +100,34 @@ def solve_with_error_ratio(
     return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), None, False, per_sample)
 
 
+def _problem(sat, orbit, ic, settings: SolverSettings, torque_law, loads, fused=False):
+    """The pieces of one integration: its arguments, start, linear part and range event."""
+    coeffs = coefficients(sat)
+    params = Params(coeffs, orbit, torque_law_or_none(torque_law), loads)
+    aux0 = loads_initial_aux(loads, coeffs, orbit)
+    y0 = jnp.concatenate([initial_state(sat, orbit, ic), aux0])
+    linear = None
+    if settings.solver in EXPONENTIAL_SOLVERS:
+        # The linear part about the nominal attitude, undeformed booms at rest.
+        nominal = initial_state(sat, orbit, InitialConditions(orientation=ic.orientation))
+        linear = linear_part(vector_field, 0.0, jnp.concatenate([nominal, aux0]), params, fused)
+    minors0 = _leading_minors(schur_complement(coeffs, jnp.zeros(coeffs.n_coordinates)))
+    return params, y0, linear, minors0
+
+
+def _out_of_range_event(params, minors0):
+    def out_of_range(t, y, args, **kwargs):
+        # Stop before the second-order model's mass matrix stops being positive definite
+        # (deformation too large for it) or the state stops being finite; ``simulate`` explains
+        # which.
+        coeffs = params.coeffs
+        q = y[7 : 7 + coeffs.n_coordinates]
+        margin = _model_margin(coeffs, q, minors0)
+        return (margin < MODEL_MARGIN) | ~jnp.all(jnp.isfinite(y))
+
+    return diffrax.Event(out_of_range)
+
+
 @eqx.filter_jit
 def _solve(
     sat,
@@ -109,28 +140,9 @@ def _solve(
     adjoint,
     progress,
     fused=False,
-    monitor_id=None,
 ):
-    coeffs = coefficients(sat)
-    params = Params(coeffs, orbit, torque_law_or_none(torque_law), loads)
-    aux0 = loads_initial_aux(loads, coeffs, orbit)
-    y0 = jnp.concatenate([initial_state(sat, orbit, ic), aux0])
+    params, y0, linear, minors0 = _problem(sat, orbit, ic, settings, torque_law, loads, fused)
     ts = jnp.asarray(ts, float)
-    linear = None
-    if settings.solver in EXPONENTIAL_SOLVERS:
-        # The linear part about the nominal attitude, undeformed booms at rest.
-        nominal = initial_state(sat, orbit, InitialConditions(orientation=ic.orientation))
-        linear = linear_part(vector_field, 0.0, jnp.concatenate([nominal, aux0]), params, fused)
-    minors0 = _leading_minors(schur_complement(coeffs, jnp.zeros(coeffs.n_coordinates)))
-
-    def out_of_range(t, y, args, **kwargs):
-        # Stop before the second-order model's mass matrix stops being positive definite
-        # (deformation too large for it) or the state stops being finite; ``simulate`` explains
-        # which.
-        q = y[7 : 7 + coeffs.n_coordinates]
-        margin = _model_margin(coeffs, q, minors0)
-        return (margin < MODEL_MARGIN) | ~jnp.all(jnp.isfinite(y))
-
     fixed = settings.fixed_steps
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
@@ -147,17 +159,184 @@ def _solve(
         max_steps=fixed + 1 if fixed else settings.max_steps,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
         throw=False,
-        progress_meter=_progress_meter(progress, monitor_id),
-        event=diffrax.Event(out_of_range),
+        progress_meter=_progress_meter(progress),
+        event=_out_of_range_event(params, minors0),
     )
     ratio = sol.solver_state[1] if linear is not None else jnp.nan
     return sol.ys, sol.result, sol.stats["num_steps"], ratio
 
 
-def _progress_meter(progress: bool, monitor_id):
-    if monitor_id is not None:  # ``simulate``: signals, budget and bar watched from the host
-        return RunMonitor(monitor_id)
+def _progress_meter(progress: bool):
     return diffrax.TqdmProgressMeter() if progress else diffrax.NoProgressMeter()
+
+
+# ``simulate`` integrates in segments of at most this many steps, each a call of one compiled
+# program that resumes exactly where the last stopped (solver, controller and jump states, the
+# step it was about to take). Between segments the host updates the progress bar, projects the
+# step budget and lets Python's signal handlers run (a Ctrl-C stops the run within a segment,
+# tens of milliseconds); the program has no host callback, so the persistent compilation cache
+# can keep it.
+SEGMENT_STEPS = 1000
+
+
+def _resumable(controller):
+    """`controller`, also remembering the end of the step it proposes next (the loop state
+    holds it, not the controller's state): a new segment starts with that very step."""
+    cls = (
+        _ResumableAdaptive
+        if isinstance(controller, diffrax.AbstractAdaptiveStepSizeController)
+        else _Resumable
+    )
+    return cls(controller)
+
+
+class _Resumable(diffrax.AbstractStepSizeController):
+    inner: diffrax.AbstractStepSizeController
+
+    def wrap(self, direction):
+        return type(self)(self.inner.wrap(direction))
+
+    def init(self, terms, t0, t1, y0, dt0, args, func, error_order):
+        tnext, state = self.inner.init(terms, t0, t1, y0, dt0, args, func, error_order)
+        return tnext, (state, jnp.asarray(tnext, float))
+
+    def adapt_step_size(self, t0, t1, y0, y1_candidate, args, y_error, error_order, state):
+        keep, t0_next, t1_next, jump, inner, result = self.inner.adapt_step_size(
+            t0, t1, y0, y1_candidate, args, y_error, error_order, state[0]
+        )
+        return keep, t0_next, t1_next, jump, (inner, jnp.asarray(t1_next, float)), result
+
+
+class _ResumableAdaptive(_Resumable, diffrax.AbstractAdaptiveStepSizeController):
+    inner: diffrax.AbstractAdaptiveStepSizeController
+
+    @property
+    def rtol(self):
+        return self.inner.rtol
+
+    @property
+    def atol(self):
+        return self.inner.atol
+
+    @property
+    def norm(self):
+        return self.inner.norm
+
+
+def _controller(settings: SolverSettings):
+    return _resumable(settings.stepsize_controller())
+
+
+@eqx.filter_jit
+def _start_segments(sat, orbit, ic, t1, settings: SolverSettings, torque_law, loads):
+    """Everything the segments share, and the state of the first: `(params, linear, minors0,
+    y0, state)`; `state` = (solver state, controller state, made_jump)."""
+    params, y0, linear, minors0 = _problem(sat, orbit, ic, settings, torque_law, loads)
+    # As ``diffeqsolve`` initialises: the term wrapped for the direction of time (the first
+    # step's selection differs without it), so that a run in segments takes ``solve``'s steps.
+    term = WrapTerm(diffrax.ODETerm(vector_field), jnp.asarray(1))
+    solver = settings.diffrax_solver(linear)
+    dt0 = t1 / settings.fixed_steps if settings.fixed_steps else None
+    tnext, controller_state = _controller(settings).init(
+        term, 0.0, t1, y0, dt0, params, solver.func, solver.error_order(term)
+    )
+    solver_state = solver.init(term, 0.0, jnp.minimum(tnext, t1), y0, params)
+    return params, linear, minors0, y0, (solver_state, controller_state, jnp.asarray(False))
+
+
+@eqx.filter_jit
+def _segment(params, linear, minors0, ts, settings: SolverSettings, t0, y0, state, steps: int):
+    """At most `steps` steps from (`t0`, `y0`, `state`) towards ``ts[-1]``: the saves reached
+    (the others ``inf``; those before `t0` are not meaningful), the time and state reached,
+    the next state, the result code and the step counts."""
+    solver_state, controller_state, made_jump = state
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(vector_field),
+        settings.diffrax_solver(linear),
+        t0=t0,
+        t1=ts[-1],
+        dt0=controller_state[1] - t0,
+        y0=y0,
+        args=params,
+        # Every accepted step is saved too (at most `steps` states): the last is where the
+        # next segment starts (a save at ``t1`` is not made when `steps` run out).
+        saveat=diffrax.SaveAt(
+            subs=[diffrax.SubSaveAt(ts=jnp.maximum(ts, t0)), diffrax.SubSaveAt(steps=True)],
+            solver_state=True,
+            controller_state=True,
+            made_jump=True,
+        ),
+        stepsize_controller=_controller(settings),
+        max_steps=steps,
+        throw=False,
+        event=_out_of_range_event(params, minors0),
+        solver_state=solver_state,
+        controller_state=controller_state,
+        made_jump=made_jump,
+    )
+    state = (sol.solver_state, sol.controller_state, sol.made_jump)
+    accepted = sol.stats["num_accepted_steps"]
+    counts = jnp.stack([sol.stats["num_steps"], accepted, sol.stats["num_rejected_steps"]])
+    last = jnp.maximum(accepted - 1, 0)
+    t1 = jnp.where(accepted > 0, sol.ts[1][last], t0)
+    y1 = jnp.where(accepted > 0, sol.ys[1][last], y0)
+    return sol.ys[0], t1, y1, state, sol.result, counts
+
+
+def _segment_sizes(budget: int, fixed: bool):
+    """The static step counts of the segments of a run with this step budget: equal ones of at
+    most ``SEGMENT_STEPS`` (an adaptive run's last may be shorter, so that the budget is kept
+    to the step; a fixed-step run ends by itself within its budget)."""
+    if fixed:
+        n = -(-budget // SEGMENT_STEPS)
+        size = -(-budget // n)
+        return [size] * n
+    size = min(SEGMENT_STEPS, budget)
+    sizes = [size] * (budget // size)
+    if budget % size:
+        sizes.append(budget % size)
+    return sizes
+
+
+def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host):
+    """``_solve``'s `(ys, result, counts)` for ``simulate``, one segment at a time, `host`
+    (``HostMonitor``) called between segments."""
+    duration = float(ts[-1])
+    fixed = bool(settings.fixed_steps)
+    budget = settings.fixed_steps + 1 if fixed else settings.max_steps
+    params, linear, minors0, y, state = _start_segments(
+        sat, orbit, ic, duration, settings, torque_law, loads
+    )
+    ts_dev = jnp.asarray(ts, float)
+    ys = np.full((len(ts), y.shape[0]), np.inf)
+    counts = np.zeros(3, np.int64)
+    t, done = jnp.asarray(0.0), 0
+    result = diffrax.RESULTS.max_steps_reached
+    bar, start = host.bar, time.perf_counter()
+    if bar is not None:
+        bar.set_description_str("compiling")
+    for k, size in enumerate(_segment_sizes(budget, fixed)):
+        seg_ys, t, y, state, result, seg_counts = _segment(
+            params, linear, minors0, ts_dev, settings, t, y, state, size
+        )
+        t_reached = float(t)
+        if bar is not None and k == 0:
+            bar.set_description_str("")
+            bar.write(
+                f"flexsat: compiled (or loaded) and started the integration in "
+                f"{time.perf_counter() - start:.1f} s",
+                file=sys.stderr,
+            )
+        counts += np.asarray(seg_counts)
+        reached = int(np.searchsorted(ts, t_reached, side="right"))
+        if result == diffrax.RESULTS.successful:
+            reached = len(ts)
+        ys[done:reached] = np.asarray(seg_ys)[done:reached]
+        done = reached
+        host.check(t_reached / duration, int(counts[0]))
+        if result != diffrax.RESULTS.max_steps_reached:
+            break
+    return ys, result, counts
 
 
 # The model is judged out of its range where a leading minor of the Schur complement falls
@@ -230,6 +409,7 @@ class Trajectory(eqx.Module):
     initial: InitialConditions
     config_toml: str = ""
     fixed_steps: int = 0
+    stats: str = ""  # the solver's: accepted and rejected steps, segments, result
 
     @property
     def settings(self) -> SolverSettings:
@@ -444,20 +624,11 @@ def simulate(
             total=100, unit="%", bar_format="{percentage:.1f}%|{bar}| [{elapsed}<{remaining}]"
         )
     host = HostMonitor(duration_s, settings.max_steps, _anomaly_fraction(orbit, duration_s), bar)
-    with _budget_as_integration_error(), monitored(host) as monitor_id:
-        ys, result, num_steps, _ = _solve(
-            sat,
-            orbit,
-            ic,
-            ts,
-            settings,
-            torque_law,
-            tuple(loads),
-            adjoint=None,
-            progress=False,
-            monitor_id=monitor_id,
+    with _budget_as_integration_error(), host:
+        ys, result, counts = _integrate_in_segments(
+            sat, orbit, ic, ts, settings, torque_law, tuple(loads), host
         )
-        ys = np.asarray(ys)
+        num_steps = int(counts[0])
     finite = np.all(np.isfinite(ys), axis=1)
     if result != diffrax.RESULTS.successful or not finite.all():
         n_ok = int(np.argmin(finite)) if not finite.all() else len(ts)
@@ -497,4 +668,8 @@ def simulate(
         orbit=orbit,
         initial=ic,
         config_toml=config_toml,
+        stats=(
+            f"{int(counts[1])} accepted, {int(counts[2])} rejected, in {host.calls} "
+            f"segment{'s' if host.calls != 1 else ''}; result: {result}"
+        ),
     )

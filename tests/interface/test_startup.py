@@ -1,0 +1,138 @@
+"""Fast start and quiet runs of the command line: ``--help``, ``--version`` and ``config``
+import no JAX; the persistent compilation cache is written where ``FLEXSAT_CACHE_DIR`` says,
+reused by the next run and turned off by ``FLEXSAT_CACHE=0``; ``--quiet`` is silent; forced
+progress (``FLEXSAT_PROGRESS=1``) shows the compile line and the bar.
+
+Counts and files, never timings (``benchmarks/startup.py`` measures those).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from flexsat import _cache
+
+ROOT = Path(__file__).resolve().parents[2]
+
+TINY_TOML = """\
+[booms]
+modes = 1
+
+[simulation]
+orbits = 0.02
+saves = 5
+"""
+
+_NO_JAX = """
+import sys
+from flexsat.cli import main
+for argv in (["--help"], ["--version"], ["config"], ["config", "--default"]):
+    try:
+        main(argv)
+    except SystemExit:
+        pass
+    assert "jax" not in sys.modules, argv
+    assert "equinox" not in sys.modules, argv
+print("no jax", file=sys.stderr)
+"""
+
+
+def _env(**extra) -> dict:
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("FLEXSAT_", "EQX_"))}
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env.update(extra)
+    return env
+
+
+def _flexsat(*args, env, cwd):
+    return subprocess.run(  # noqa: S603
+        [sys.executable, "-m", "flexsat", *map(str, args)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=cwd,
+        timeout=600,
+        check=False,
+    )
+
+
+def test_help_version_and_config_do_not_import_jax():
+    proc = subprocess.run(  # noqa: S603
+        [sys.executable, "-c", _NO_JAX], capture_output=True, text=True, env=_env(), timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.strip().endswith("no jax")
+    assert "[simulation]" in proc.stdout and "flexsat 0" in proc.stdout
+
+
+def test_the_cache_folder_is_per_version_and_can_be_turned_off(tmp_path):
+    env = {"FLEXSAT_CACHE_DIR": str(tmp_path)}
+    a = _cache.cache_dir(env, {"flexsat": "0.1.0", "jax": "0.10.2", "jaxlib": "0.10.2"})
+    b = _cache.cache_dir(env, {"flexsat": "0.1.0", "jax": "0.10.3", "jaxlib": "0.10.3"})
+    c = _cache.cache_dir(env, {"flexsat": "0.2.0", "jax": "0.10.2", "jaxlib": "0.10.2"})
+    assert a.parent == b.parent == c.parent == tmp_path
+    assert len({a, b, c}) == 3
+    home = _cache.cache_dir({"XDG_CACHE_HOME": "/x/cache"})
+    assert home.parent == Path("/x/cache/flexsat")
+    for off in ("0", "no", "off", "false"):
+        assert _cache.cache_dir({**env, "FLEXSAT_CACHE": off}) is None
+
+
+def _counts(stderr: str) -> tuple[int, int]:
+    m = re.search(r"compilation cache: (\d+) programs loaded, (\d+) compiled", stderr)
+    assert m, stderr
+    return int(m.group(1)), int(m.group(2))
+
+
+def _entries(folder: Path) -> set[str]:
+    return {p.name for p in folder.rglob("*") if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    path = tmp_path_factory.mktemp("startup") / "tiny.toml"
+    path.write_text(TINY_TOML)
+    return path
+
+
+def test_the_cache_is_written_then_reused(tmp_path, tiny):
+    cache = tmp_path / "cache"
+    env = _env(FLEXSAT_CACHE_DIR=str(cache), FLEXSAT_PROGRESS="1")
+    args = ("--verbose", "simulate", tiny, "--out", tmp_path / "r.nc", "--no-plot")
+    first = _flexsat(*args, env=env, cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    (folder,) = cache.iterdir()  # one folder, named for the versions
+    assert folder.name == _cache.cache_dir({"FLEXSAT_CACHE_DIR": str(cache)}).name
+    written = _entries(folder)
+    hits, compiled = _counts(first.stderr)
+    assert compiled > 0 and len(written) > 0
+    # Forced progress: the compile line and the bar, and the solver's statistics.
+    assert "compiled (or loaded) and started the integration in" in first.stderr
+    assert "100.0%" in first.stderr
+    assert re.search(r"steps +\d+ .*: \d+ accepted, \d+ rejected", first.stdout), first.stdout
+
+    second = _flexsat(*args, env=env, cwd=tmp_path)
+    assert second.returncode == 0, second.stderr
+    hits2, compiled2 = _counts(second.stderr)
+    # Every program the first run compiled comes from the cache (the integration included:
+    # it has no host callback), and nothing new is written.
+    assert compiled2 == 0 and hits2 >= compiled
+    assert _entries(folder) == written
+
+
+def test_no_cache_writes_nothing_and_quiet_prints_nothing(tmp_path, tiny):
+    cache = tmp_path / "cache"
+    env = _env(FLEXSAT_CACHE_DIR=str(cache), FLEXSAT_CACHE="0", FLEXSAT_PROGRESS="1")
+    proc = _flexsat(
+        "--quiet", "simulate", tiny, "--out", "r.nc", "--no-plot", env=env, cwd=tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert "results      r.nc" in proc.stdout
+    assert not cache.exists()
