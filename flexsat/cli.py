@@ -28,8 +28,6 @@ import time
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 from ._files import abandon, check_outputs
 from ._numerics._interrupts import Terminated
 
@@ -136,7 +134,9 @@ def _parser() -> argparse.ArgumentParser:
 
 def _add_global_flags(parser) -> None:
     parser.add_argument(
-        "--quiet", action="store_true", help="no progress bars or notes on stderr (errors only)"
+        "--quiet",
+        action="store_true",
+        help="no progress on stderr (errors and warnings still print)",
     )
     parser.add_argument(
         "--verbose",
@@ -223,6 +223,8 @@ def _warn_lines(caught) -> None:
 
 
 def _simulate(args) -> int:
+    import numpy as np
+
     from . import config as _config
     from . import io
     from ._numerics._simulate import simulate
@@ -264,6 +266,8 @@ def _simulate(args) -> int:
 
 
 def _modes(args) -> int:
+    import numpy as np
+
     from . import config as _config
     from ._numerics._linear import modes
 
@@ -407,6 +411,7 @@ def _report(args) -> int:
 
 
 def _fit_cmd(args) -> int:
+    import numpy as np
     import xarray as xr
 
     from . import config as _config
@@ -445,6 +450,7 @@ def _fit_cmd(args) -> int:
             max_steps=args.max_steps,
             stages=stages,
             settings=cfg.settings.replace(max_steps=cfg.max_steps),
+            progress=_progress(args),
         )
     _warn_lines(caught)
     print(res.table())
@@ -499,6 +505,7 @@ def _design_cmd(args) -> int:
         optimizer=d.get("optimizer", "lbfgs"),
         inner_steps=d.get("inner_steps", 30),
         outer_steps=d.get("outer_steps", 8),
+        progress=_progress(args),
     )
     w = max(12, *(len(lab) for lab in res.labels))
     print(f"{'variable':<{w}}  {'initial':>12}  {'optimum':>12}")
@@ -588,6 +595,8 @@ _COMMANDS.update({"montecarlo": _montecarlo, "report": _report})
 
 
 def _stability_cmd(args) -> int:
+    import numpy as np
+
     from . import config as _config
     from ._studies._stability import parse_grid, stability_map
     from .io import save_stability_map

@@ -48,6 +48,7 @@ from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
 from .._physics._observables import observables
 from ._optim import optimizer_by_name, optimizer_step
+from ._progress import reporter
 from ._sensitivity import natural_frequencies
 
 OBJECTIVES = ("rms_pointing", "peak_pointing", "tip_deflection")
@@ -250,12 +251,15 @@ def design(
     outer_steps: int = 8,
     rho: float = 10.0,
     tol: float = 1e-4,
+    progress=False,
 ) -> DesignResult:
     """Solve a ``DesignProblem`` by the augmented Lagrangian (see the module docstring).
 
     **Arguments:** `bounds` {variable: (lo, hi)}; `optimizer` ``"lbfgs"`` or ``"adam"``;
     `inner_steps` iterations per subproblem; `outer_steps` multiplier updates; `rho` the initial
-    penalty; `tol` feasibility (max g) and stationarity (relative change of x) tolerance.
+    penalty; `tol` feasibility (max g) and stationarity (relative change of x) tolerance;
+    `progress` ``True`` for a line per iteration on stderr (outer and inner iteration, the
+    augmented objective, the constraint violation), or a callable taking that line.
 
     **Returns:** a ``DesignResult`` (``converged = False`` with a message if the tolerances were
     not met; the last feasible-most point is returned).
@@ -277,9 +281,10 @@ def design(
     converged, message = False, f"outer_steps = {outer_steps} reached"
     prev_x = x0
     prev_viol = np.inf
-    for _ in range(int(outer_steps)):
+    report = reporter(progress, "design")
+    for outer in range(int(outer_steps)):
         state = opt.init(z)
-        for _ in range(int(inner_steps)):
+        for inner in range(int(inner_steps)):
             z_new, state, value, grad = _step(
                 opt,
                 z,
@@ -291,6 +296,11 @@ def design(
                 jnp.asarray(rho_v),
                 is_lbfgs,
             )
+            if report is not None:
+                report(
+                    f"outer {outer + 1}/{outer_steps} inner {inner + 1}: augmented objective "
+                    f"{float(value):.6g} (last violation {prev_viol if outer else float('nan'):.3g})"
+                )
             if not np.isfinite(float(value)):
                 break
             z = z_new
@@ -302,6 +312,11 @@ def design(
         history.append(float(fx) / f0)
         viol = float(np.max(g, initial=0.0))
         viol_hist.append(viol)
+        if report is not None:
+            report(
+                f"outer {outer + 1}/{outer_steps} done: objective {float(fx) / f0:.6g} "
+                f"(of the start's), constraint violation {viol:.3g}"
+            )
         lam = jnp.maximum(0.0, lam + rho_v * jnp.asarray(g))
         x_np = np.asarray(x)
         step = float(np.max(np.abs(x_np - prev_x) / np.maximum(np.abs(prev_x), 1e-12)))

@@ -52,6 +52,7 @@ from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
 from .._physics._observables import OBSERVABLES, observables
 from ._optim import optimizer_by_name, optimizer_step
+from ._progress import reporter
 
 _ANGLES = ("pitch", "yaw", "roll")
 
@@ -369,6 +370,7 @@ def fit(
     atol: float | None = None,
     solver: str | None = None,
     max_solver_steps: int | None = None,
+    progress=False,
 ) -> FitResult:
     """Estimate parameters from observed time series (weighted least squares, see module doc).
 
@@ -380,6 +382,8 @@ def fit(
     - `optimizer`: ``"lbfgs"`` (default) or ``"adam"`` (with `learning_rate`, in the
       transformed space: about the relative step of positive parameters).
     - `max_steps`: iterations per stage.
+    - `progress`: ``True`` for a line per iteration on stderr (stage, iteration, loss,
+      gradient), or a callable taking that line; default off.
     - `stages`: increasing fractions of the record (ending at 1) for the staged time window.
     - `bounds`: {name or label: (lower, upper)}, ``None`` for an open side.
     - `sigma`: noise levels when `data` is a dataset (see ``observations``).
@@ -425,7 +429,8 @@ def fit(
     history, stage_ends, iterations = [], [], 0
     best_z, best_loss = z, np.inf
     converged, message = False, ""
-    for frac in stages:
+    report = reporter(progress, "fit")
+    for n_stage, frac in enumerate(stages, start=1):
         t_end = jnp.asarray(frac * t_last)
         stage_ends.append(frac * t_last)
         state = opt.init(z)
@@ -439,6 +444,11 @@ def fit(
             value = float(value)
             iterations += 1
             history.append(value)
+            if report is not None:
+                report(
+                    f"stage {n_stage}/{len(stages)} iteration {it + 1}: loss {value:.6g}, "
+                    f"max |grad| {float(jnp.max(jnp.abs(grad))):.3g}"
+                )
             if not np.isfinite(value):
                 message = f"the misfit became non-finite at iteration {it} (solver failure)"
                 break

@@ -165,3 +165,19 @@ def test_design_cli_bad_input(tmp_path, capsys):
     path.write_text('[design]\nobjective = "beauty"\n')
     assert main(["design", str(path)]) == 2
     assert "design.objective" in capsys.readouterr().err
+
+
+def test_design_reports_outer_and_inner_iterations_when_asked(problem):
+    lines = []
+    res = fs.design(
+        problem, bounds={"tip_mass": (1.0, 8.0)}, inner_steps=2, outer_steps=1,
+        progress=lines.append,
+    )  # fmt: skip
+    inner = [x for x in lines if " inner " in x]
+    outer = [x for x in lines if " done: " in x]
+    assert [x.split(":")[1].strip() for x in inner] == [
+        "design outer 1/1 inner 1",
+        "design outer 1/1 inner 2",
+    ]
+    assert len(outer) == 1 and "constraint violation" in outer[0]
+    assert f"objective {res.history[0]:.6g}" in outer[0]

@@ -166,3 +166,19 @@ def test_fit_cli_bad_input(tmp_path, capsys):
     _ds([0.0, 1.0, 2.0], pitch=[0.0, 0.1, 0.2]).to_netcdf(data, engine="h5netcdf", mode="w")
     assert main(["fit", str(cfg), str(data), "--params", "stiffness"]) == 2
     assert "unknown parameter" in capsys.readouterr().err
+
+
+def test_fit_reports_each_iteration_when_asked(short_data):
+    # progress=callable: one line per iteration with the loss the history records; the
+    # library's default prints nothing.
+    lines = []
+    guess = default_like(n_modes=1, log_decrement=0.03, EJ=5.5)
+    with pytest.warns(UserWarning, match="did not converge"):
+        res = fs.fit(
+            guess, ORBIT_C, IC, short_data, ["bending_stiffness"], optimizer="adam",
+            max_steps=2, progress=lines.append,
+        )  # fmt: skip
+    assert len(lines) == res.iterations == 2
+    for k, (line, loss) in enumerate(zip(lines, res.loss_history), start=1):
+        assert line.startswith(f"flexsat: fit stage 1/1 iteration {k}: loss {loss:.6g}, ")
+        assert "max |grad|" in line
