@@ -551,6 +551,7 @@ def _sensitivity_cmd(args) -> int:
         orbits=orbits,
         saves=min(cfg.saves, 201),
         settings=cfg.settings,
+        progress=_progress(args),
     )
     rank = args.rank
     if rank is None:
@@ -614,7 +615,13 @@ def _stability_cmd(args) -> int:
     if not args.tol > 0:
         raise ValueError(f"--tol = {args.tol}: must be > 0")
     res = stability_map(
-        cfg.satellite, cfg.orbit, grid, cfg.orientation, cfg.torque_law, tol=args.tol
+        cfg.satellite,
+        cfg.orbit,
+        grid,
+        cfg.orientation,
+        cfg.torque_law,
+        tol=args.tol,
+        progress=_progress(args),
     )
     _wrote(save_stability_map(res, args.out))
     counts = res.counts()

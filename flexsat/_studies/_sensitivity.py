@@ -43,6 +43,7 @@ from .._physics._coefficients import coefficients
 from .._physics._dynamics import NoTorque, Params, vector_field
 from .._physics._observables import pointing_angles
 from .._physics._orbit import circular_orbit
+from ._progress import reporter
 
 OUTPUTS = ("frequencies", "tip_deflection", "rms_pointing")
 
@@ -173,13 +174,15 @@ def sensitivity(
     atol: float | None = None,
     solver: str | None = None,
     mode: str | None = None,
+    progress=False,
 ) -> Sensitivity:
     """Jacobian of chosen outputs with respect to parameters (see the module docstring).
 
     **Arguments:** `sat`, `orbit`, `ic` the model; `outputs` names from ``OUTPUTS``; `params`
     parameter names (default: every physical parameter); `orbits`, `saves` and `settings` (or
     `rtol`, `atol`, `solver` overriding it) the run for ``rms_pointing``; `mode` ``"forward"``/``"reverse"`` (default: by the
-    shapes).
+    shapes); `progress` ``True`` for a line on stderr before and after the Jacobian (its
+    outputs and parameter block, then the time it took), or a callable taking those lines.
 
     **Raises:** ``ValueError`` for unknown outputs or parameters.
     """
@@ -212,6 +215,12 @@ def sensitivity(
         raise ValueError(f"mode = {mode!r}: must be 'forward' or 'reverse'")
     ts = jnp.linspace(0.0, float(orbits) * float(orbit.period), int(saves))
     ic_model = model[2]
+    report = reporter(progress, "sensitivity")
+    if report is not None:
+        report(
+            f"compiling and differentiating {len(out_labels)} outputs ({', '.join(outputs)}) "
+            f"in {theta.shape[0]} parameters ({', '.join(labels(prm))}), {mode} mode ..."
+        )
     y, jac = _jac(
         theta,
         model,
@@ -223,6 +232,8 @@ def sensitivity(
         mode == "forward",
     )
     y, jac, p = np.asarray(y), np.asarray(jac), np.asarray(theta)
+    if report is not None:
+        report("Jacobian done")
     with np.errstate(divide="ignore", invalid="ignore"):
         norm = jac * p[None, :] / y[:, None]
     norm = np.where((p[None, :] != 0) & (y[:, None] != 0), norm, np.nan)

@@ -59,6 +59,7 @@ from .._physics._dynamics import SumTorque, torque_law_or_none
 from .._physics._initial import InitialConditions
 from .._physics._orbit import Orbit, circular_orbit
 from .._physics._satellite import Satellite
+from ._progress import reporter
 
 CONTROL_PARAMETERS = {"control.rate_gain": RateDamping, "control.wheel_momentum": BiasWheel}
 INERTIA_RATIOS = ("k1", "k3")
@@ -270,6 +271,7 @@ def stability_map(
     *,
     tol: float = 1e-6,
     chunk: int = 512,
+    progress=False,
 ) -> StabilityMap:
     """The stability map over a grid of two parameters.
 
@@ -282,6 +284,8 @@ def stability_map(
     - `torque_law`: the closed-loop control law (``flexsat._control``), or ``None``.
     - `tol`: stability tolerance on max Re(lambda), in units of the orbital rate.
     - `chunk`: grid points per vmapped batch.
+    - `progress`: ``True`` for a line on stderr after each batch (points done of the valid
+      ones), or a callable taking that line; default off.
 
     **Returns:** a ``StabilityMap``; points masked as singular or non-physical (its `status`)
     are not linearised.
@@ -318,12 +322,16 @@ def stability_map(
     zeta = np.full(len(pts), np.nan)
     todo = np.flatnonzero(valid)
     chunk = max(1, min(int(chunk), len(todo)))
+    report = reporter(progress, "stability")
     for start in range(0, len(todo), chunk):
         idx = todo[start : start + chunk]
         part = pts[idx]
         pad = chunk - len(part)
         amats = np.asarray(batch(jnp.asarray(np.concatenate([part, part[-1:].repeat(pad, 0)]))))
         max_re[idx], zeta[idx] = _eig_summary(amats[: len(part)], n_rate)
+        if report is not None:
+            done, masked = start + len(part), len(pts) - len(todo)
+            report(f"{done} of {len(todo)} points done ({masked} masked)")
     max_re = max_re.reshape(p0.shape)
     zeta = zeta.reshape(p0.shape)
     with np.errstate(invalid="ignore"):

@@ -95,3 +95,12 @@ def test_sensitivity_cli(tmp_path, capsys):
     assert png.stat().st_size > 0
     assert main(["sensitivity", str(cfg), "--outputs", "speed"]) == 2
     assert "unknown output" in capsys.readouterr().err
+
+
+def test_sensitivity_reports_its_block_when_asked():
+    lines = []
+    sat = default_like(n_modes=1, log_decrement=0.03, mount_angle=0.1)
+    fs.sensitivity(sat, ORBIT, outputs="tip_deflection", params=["tip_mass"], progress=lines.append)
+    assert len(lines) == 2
+    assert "3 outputs (tip_deflection) in 1 parameters (tip_mass)" in lines[0]
+    assert "Jacobian done" in lines[1]

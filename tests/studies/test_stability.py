@@ -219,3 +219,17 @@ def test_readme_default_satellite_command_masks_the_non_physical_points(tmp_path
     )
     zeta = np.array(data["min_damping"], object)[~masked].astype(float)
     assert f"least-damped zeta  {zeta.min():.4g} .. {zeta.max():.4g} (valid points)" in printed
+
+
+def test_stability_map_reports_points_done_when_asked():
+    # 3 x 3 points in batches of 4: a line after each batch, counting to the valid points.
+    lines = []
+    res = stab.stability_map(
+        _rigid_sat(), fs.Orbit(), {"k1": [0.3, 0.5, 0.7], "k3": [0.1, 0.2, 0.3]}, chunk=4,
+        progress=lines.append,
+    )  # fmt: skip
+    n_valid = int(res.valid.sum())
+    assert n_valid > 4
+    done = [int(x.split("stability ")[1].split(" of ")[0]) for x in lines]
+    assert done == list(range(4, n_valid, 4)) + [n_valid]
+    assert all(f" of {n_valid} points done" in x for x in lines)
