@@ -170,13 +170,15 @@ def test_fit_cli_bad_input(tmp_path, capsys):
 
 def test_fit_reports_each_iteration_when_asked(short_data):
     # progress=callable: one line per iteration with the loss the history records; the
-    # library's default prints nothing.
+    # library's default prints nothing. The problem of the test above (its compiled step is
+    # reused), two iterations.
     lines = []
     guess = default_like(n_modes=1, log_decrement=0.03, EJ=5.5)
     with pytest.warns(UserWarning, match="did not converge"):
         res = fs.fit(
             guess, ORBIT_C, IC, short_data, ["bending_stiffness"], optimizer="adam",
-            max_steps=2, progress=lines.append,
+            learning_rate=0.02, max_steps=2, bounds={"bending_stiffness": (5.2, 6.0)},
+            rtol=1e-8, atol=1e-10, progress=lines.append,
         )  # fmt: skip
     assert len(lines) == res.iterations == 2
     for k, (line, loss) in enumerate(zip(lines, res.loss_history), start=1):
