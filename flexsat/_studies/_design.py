@@ -355,7 +355,7 @@ def design(
     grad = jnp.zeros_like(z)
     pg = np.inf
     on_bounds: list = []
-    report = reporter(progress, "design")
+    report = reporter(progress, "design", total=int(outer_steps) * int(inner_steps))
     for outer in range(int(outer_steps)):
         state = init_state(opt, z)
         for inner in range(int(inner_steps)):
@@ -410,6 +410,8 @@ def design(
         if viol > 0.25 * prev_viol:
             rho_v *= 4.0
         prev_viol = viol
+    if report is not None:
+        report.close()
     x = transform.to_physical(z)
     fx, g = _evaluate(problem, x)
     g = np.asarray(g)

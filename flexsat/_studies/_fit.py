@@ -438,7 +438,7 @@ def fit(
     history, stage_ends, iterations = [], [], 0
     best_z, best_loss = z, np.inf
     converged, message = False, ""
-    report = reporter(progress, "fit")
+    report = reporter(progress, "fit", total=len(stages) * int(max_steps))
     for n_stage, frac in enumerate(stages, start=1):
         t_end = jnp.asarray(frac * t_last)
         stage_ends.append(frac * t_last)
@@ -478,6 +478,8 @@ def fit(
         else:
             message = f"max_steps = {max_steps} reached in the stage ending at {frac * t_last:g} s"
         z = best_z
+    if report is not None:
+        report.close()
     theta = transform.to_physical(best_z)
     r, jac = _jacobian(theta, model, prm, obs, jnp.asarray(t_last), settings)
     r, jac = np.asarray(r), np.asarray(jac)

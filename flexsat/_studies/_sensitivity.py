@@ -330,7 +330,7 @@ def sensitivity(
         raise ValueError(f"mode = {mode!r}: must be 'forward' or 'reverse'")
     ts = jnp.linspace(0.0, float(orbits) * float(orbit.period), int(saves))
     ic_model = model[2]
-    report = reporter(progress, "sensitivity")
+    report = reporter(progress, "sensitivity", total=2)
     if report is not None:
         report(
             f"compiling and differentiating {len(out_labels)} outputs ({', '.join(outputs)}) "
@@ -349,6 +349,7 @@ def sensitivity(
     y, jac, p = np.asarray(y), np.asarray(jac), np.asarray(theta)
     if report is not None:
         report("Jacobian done")
+        report.close()
     with np.errstate(divide="ignore", invalid="ignore"):
         norm = jac * p[None, :] / y[:, None]
     norm = np.where((p[None, :] != 0) & (y[:, None] != 0), norm, np.nan)

@@ -329,7 +329,7 @@ def stability_map(
     zeta = np.full(len(pts), np.nan)
     todo = np.flatnonzero(valid)
     chunk = max(1, min(int(chunk), len(todo)))
-    report = reporter(progress, "stability")
+    report = reporter(progress, "stability", total=len(todo))
     for start in range(0, len(todo), chunk):
         idx = todo[start : start + chunk]
         part = pts[idx]
@@ -338,7 +338,9 @@ def stability_map(
         max_re[idx], zeta[idx] = _eig_summary(amats[: len(part)], n_rate)
         if report is not None:
             done, masked = start + len(part), len(pts) - len(todo)
-            report(f"{done} of {len(todo)} points done ({masked} masked)")
+            report(f"{done} of {len(todo)} points done ({masked} masked)", done=done)
+    if report is not None:
+        report.close()
     max_re = max_re.reshape(p0.shape)
     zeta = zeta.reshape(p0.shape)
     with np.errstate(invalid="ignore"):

@@ -3,6 +3,7 @@ regions (Lagrange, DeBra-Delp) and the closed-form rigid growth rates, written o
 
 import json
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -235,3 +236,24 @@ def test_stability_map_reports_points_done_when_asked():
     done = [int(x.split("stability ")[1].split(" of ")[0]) for x in lines]
     assert done == list(range(4, n_valid, 4)) + [n_valid]
     assert all(f" of {n_valid} points done" in x for x in lines)
+
+
+def test_progress_is_a_bar_on_a_terminal(monkeypatch):
+    # progress=True on a terminal: one tqdm bar counting the valid points, not a line per batch.
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    err = Terminal()
+    monkeypatch.setattr(sys, "stderr", err)
+    res = stab.stability_map(
+        _rigid_sat(), fs.Orbit(), {"k1": [0.3, 0.5, 0.7], "k3": [0.1, 0.2, 0.3]}, chunk=4,
+        progress=True,
+    )  # fmt: skip
+    n_valid = int(res.valid.sum())
+    text = err.getvalue()
+    assert "flexsat: stability" in text and f"{n_valid}/{n_valid}" in text, text
+    assert "flexsat: stability 4 of" not in text  # no per-batch lines
+    assert text.count("\n") <= 1
