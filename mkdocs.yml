@@ -92,11 +92,14 @@ nav:
       - "API: simulation": api/numerics.md
       - "API: studies": api/studies.md
       - "API: interface": api/interface.md
+      - Output files: outputs.md
   - Verification:
       - Verification: verification.md
       - Closed forms: verification_closed_forms.md
       - Cross-check with the seed: seed_crosscheck.md
-  - Benchmarks: benchmarks.md
+  - Benchmarks:
+      - Benchmarks: benchmarks.md
+      - "Performance: fast start and progress": performance.md
   - Design notes:
       - Architecture: architecture.md
       - Integrators: integrators.md

@@ -127,19 +127,3 @@ def test_benchmark_tables_are_current():
     text = PAGE.read_text(encoding="utf-8")
     assert "<!-- table:solvers -->" in text
     assert render(text) == text
-
-
-def test_pending_pages_join_the_nav(tmp_path):
-    """A pending page gets its nav entry once its file exists, and only then."""
-    (tmp_path / "outputs.md").write_text("# Output files\n")
-    (tmp_path / "performance.md").write_text("# Performance\n")
-    nav = [{"Reference": [{"CLI": "reference/cli.md"}]}, {"Benchmarks": "benchmarks.md"}]
-    config = docs_hooks.on_config({"docs_dir": str(tmp_path), "nav": nav})
-    assert config["nav"][0]["Reference"][-1] == {"Output files": "outputs.md"}
-    assert config["nav"][1]["Benchmarks"] == [
-        {"Benchmarks": "benchmarks.md"},
-        {"Performance": "performance.md"},
-    ]
-    (tmp_path / "outputs.md").unlink()
-    nav = [{"Reference": [{"CLI": "reference/cli.md"}]}]
-    assert docs_hooks.on_config({"docs_dir": str(tmp_path), "nav": nav})["nav"] == nav

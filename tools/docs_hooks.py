@@ -337,43 +337,6 @@ def pages() -> dict[str, str]:
     return out
 
 
-# Pages that other work adds to docs/: each gets its nav entry (section, title) once its file
-# exists, so that the nav needs no edit when it lands.
-PENDING_NAV = {
-    "outputs.md": ("Reference", "Output files"),
-    "performance.md": ("Benchmarks", "Performance"),
-}
-
-
-def on_config(config):
-    """mkdocs hook: nav entries for the pending pages whose files exist (PENDING_NAV)."""
-    docs = Path(config["docs_dir"])
-    listed = set()
-
-    def collect(items):
-        for item in items:
-            for value in item.values() if isinstance(item, dict) else [item]:
-                if isinstance(value, list):
-                    collect(value)
-                else:
-                    listed.add(value)
-
-    collect(config["nav"])
-    for page, (section, title) in PENDING_NAV.items():
-        if not (docs / page).exists() or page in listed:
-            continue
-        for item in config["nav"]:
-            if isinstance(item, dict) and section in item:
-                value = item[section]
-                if not isinstance(value, list):  # a single page becomes a section
-                    value = [{section: value}]
-                item[section] = [*value, {title: page}]
-                break
-        else:
-            config["nav"].append({title: page})
-    return config
-
-
 def tests_list() -> str:
     """A Markdown list of the test files, each linked, with its docstring's first line."""
     import ast
