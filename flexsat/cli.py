@@ -300,13 +300,7 @@ def _modes(args) -> int:
 
     law = cfg.torque_law
     check_linearisable(law, "modes", "modes")
-    if cfg.loads:
-        print(
-            "flexsat: note: the environment loads ("
-            + ", ".join(type(x).__name__ for x in cfg.loads)
-            + ") are forcing, not part of the linearisation; the modes are those without them",
-            file=sys.stderr,
-        )
+    _note_loads(cfg, "the modes are those")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = modes(cfg.satellite, cfg.orbit, cfg.orientation, torque_law=law)
@@ -340,6 +334,17 @@ def _modes(args) -> int:
     return EXIT_OK
 
 
+def _note_loads(cfg, what: str) -> None:
+    """The one line saying that a linearisation leaves out the configured environment loads."""
+    if cfg.loads:
+        print(
+            "flexsat: note: the environment loads ("
+            + ", ".join(type(x).__name__ for x in cfg.loads)
+            + f") are forcing, not part of the linearisation; {what} without them",
+            file=sys.stderr,
+        )
+
+
 def _linearize(args) -> int:
     import numpy as np
 
@@ -355,13 +360,7 @@ def _linearize(args) -> int:
         raise ValueError(str(err)) from None
     if args.grid < 2:
         raise ValueError(f"--grid = {args.grid}: must be an integer >= 2")
-    if cfg.loads:
-        print(
-            "flexsat: note: the environment loads ("
-            + ", ".join(type(x).__name__ for x in cfg.loads)
-            + ") are forcing, not part of the linearisation; the model is the one without them",
-            file=sys.stderr,
-        )
+    _note_loads(cfg, "the model is the one")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         model = linear_model(
