@@ -304,13 +304,18 @@ def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host
     duration = float(ts[-1])
     fixed = bool(settings.fixed_steps)
     budget = settings.fixed_steps + 1 if fixed else settings.max_steps
+    # The duration as an array: a Python float would be a static argument of the jitted start
+    # (a new compile for every run length).
     params, linear, minors0, y, state = _start_segments(
-        sat, orbit, ic, duration, settings, torque_law, loads
+        sat, orbit, ic, jnp.asarray(duration, float), settings, torque_law, loads
     )
+    # Leaves the jitted start returns as Python constants (made_jump) become arrays, as the
+    # segments return them: the first segment then shares the others' compiled program.
+    state = jax.tree_util.tree_map(jnp.asarray, state)
     ts_dev = jnp.asarray(ts, float)
     ys = np.full((len(ts), y.shape[0]), np.inf)
     counts = np.zeros(3, np.int64)
-    t, done = jnp.asarray(0.0), 0
+    t, done = jnp.asarray(0.0, float), 0  # not weakly typed: the next segments get the same
     result = diffrax.RESULTS.max_steps_reached
     bar, start = host.bar, time.perf_counter()
     if bar is not None:

@@ -234,3 +234,24 @@ def test_kvaerno5_agrees_with_dopri8():
     # The implicit solver at rtol 1e-8: global error ~ 1e2 rtol over the run, so 1e-5 of scale.
     for x, y in [(a.quaternion, b.quaternion), (a.omega, b.omega), (a.modal_q, b.modal_q)]:
         assert np.max(np.abs(x - y)) < 1e-5 * np.max(np.abs(x))
+
+
+def test_runs_of_other_lengths_reuse_the_compiled_segments():
+    # simulate integrates in segments of at most SEGMENT_STEPS steps: a run of another length,
+    # and the segments after the first, must call the programs already compiled (the run length
+    # is traced, not static; the first segment's state has the later ones' types).
+    from flexsat import config
+    from flexsat._numerics import _simulate
+
+    cfg = config.load_config(None)
+    fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=0.5, saves=11)
+    sizes = (
+        _simulate._segment._cached._cache_size(),
+        _simulate._start_segments._cached._cache_size(),
+    )
+    traj = fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=3, saves=11)
+    assert traj.num_steps > _simulate.SEGMENT_STEPS  # two segments at least
+    assert (
+        _simulate._segment._cached._cache_size(),
+        _simulate._start_segments._cached._cache_size(),
+    ) == sizes
