@@ -140,7 +140,10 @@ def test_the_rigid_conditions_agree_with_the_modes_over_hub_inertias():
 
 _INTERRUPTED = textwrap.dedent(
     """
-    import time
+    import signal, time
+    # Python's own Ctrl-C handler, as in any shell or notebook: a child inherits an ignored
+    # SIGINT from its parent (a test runner may ignore it), and Python then installs none.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     import jax
     jax.config.update("jax_enable_x64", True)
     import flexsat as fs
