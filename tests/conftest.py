@@ -34,3 +34,62 @@ def getkey():
         return jax.random.PRNGKey(next(counter))
 
     return _getkey
+
+
+# --- scheduling: the suite runs on two workers (pytest-xdist, ``-n 2 --dist loadfile`` in
+# pyproject.toml), one file per worker at a time, so that module fixtures are built once. Files
+# start longest first (longest-processing-time order) from the seconds measured in
+# tests/durations.json, so that no long file starts last and leaves one worker idle; files not
+# in it go last. ``pytest --store-durations`` rewrites it from a whole run.
+
+_DURATIONS = os.path.join(os.path.dirname(__file__), "durations.json")
+
+
+def _file_of(nodeid: str) -> str:
+    return nodeid.split("::", 1)[0]
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--store-durations",
+        action="store_true",
+        help="write each test file's seconds (setup, call and teardown) to tests/durations.json",
+    )
+
+
+def pytest_collection_modifyitems(session, config, items):
+    import json
+
+    try:
+        with open(_DURATIONS, encoding="utf-8") as f:
+            seconds = json.load(f)["seconds"]
+    except (OSError, ValueError, KeyError):
+        return
+    order = {}
+    for item in items:  # first appearance keeps each file's own test order
+        order.setdefault(_file_of(item.nodeid), len(order))
+    items.sort(key=lambda it: (-seconds.get(_file_of(it.nodeid), 0.0), order[_file_of(it.nodeid)]))
+
+
+_measured: dict[str, float] = {}
+
+
+def pytest_runtest_logreport(report):
+    if getattr(report, "duration", None) is not None:
+        f = _file_of(report.nodeid)
+        _measured[f] = _measured.get(f, 0.0) + report.duration
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if not session.config.getoption("--store-durations") or hasattr(session.config, "workerinput"):
+        return
+    import json
+
+    from flexsat._files import write_text
+
+    doc = {
+        "about": "seconds per test file from a whole run (pytest --store-durations); orders the "
+        "files longest first (tests/conftest.py)",
+        "seconds": {k: round(v, 1) for k, v in sorted(_measured.items(), key=lambda kv: -kv[1])},
+    }
+    write_text(_DURATIONS, json.dumps(doc, indent=1) + "\n")

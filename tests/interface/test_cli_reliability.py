@@ -18,6 +18,7 @@ import pytest
 from helpers import MONTE_CARLO_TOML
 
 import flexsat as fs
+from flexsat._numerics import _simulate
 from flexsat.cli import main
 from flexsat.io import load_results
 
@@ -62,11 +63,14 @@ def test_unusable_outputs_are_refused_before_any_work(tmp_path, capsys, monkeypa
     config = tmp_path / "c.toml"
     config.write_text(SHORT)
     monkeypatch.chdir(tmp_path)
-    start = time.perf_counter()
+
+    def refuse(*a, **k):
+        raise AssertionError("the integration was started: the output was not refused before")
+
+    monkeypatch.setattr(_simulate, "_integrate_in_segments", refuse)
     assert main(["simulate", str(config.name), *args]) == 2
     err = _one_line(capsys.readouterr().err)
     assert message in err
-    assert time.perf_counter() - start < 5.0  # nothing was compiled
     assert config.read_text() == SHORT  # the configuration is intact
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"]
 

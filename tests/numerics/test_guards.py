@@ -7,6 +7,7 @@ linearised modes for stability, a stopwatch and the step counter for the budget 
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import subprocess
 import sys
@@ -21,8 +22,21 @@ import pytest
 
 import flexsat as fs
 from flexsat import config
+from flexsat._numerics import _simulate
 from flexsat._numerics._simulate import _leading_minors, _model_margin
 from flexsat._physics._dynamics import schur_complement
+
+
+@contextlib.contextmanager
+def _no_integration():
+    """Fail if simulate gets as far as compiling and starting the integration."""
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the integration was started: the input was not refused before")
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(_simulate, "_integrate_in_segments", refuse)
+        yield
 
 
 def _cfg(**tables):
@@ -64,10 +78,9 @@ def test_a_start_the_determinant_test_missed_is_refused_before_compiling():
     s0 = np.asarray(schur_complement(coeffs, jnp.zeros_like(q)))
     assert np.linalg.det(s) / np.linalg.det(s0) > 1.0  # the determinant alone says "fine"
     assert np.linalg.eigvalsh(np.asarray(fs.mass_matrix(coeffs, q)))[0] < 0
-    start = time.perf_counter()
     with pytest.raises(ValueError, match=r"^attitude\.modal_q = \[5\..*outside the range"):
-        fs.simulate(cfg.satellite, cfg.orbit, cfg.initial)
-    assert time.perf_counter() - start < 5.0  # refused before any compilation
+        with _no_integration():
+            fs.simulate(cfg.satellite, cfg.orbit, cfg.initial)
 
 
 def test_a_start_inside_the_range_runs():
@@ -80,10 +93,9 @@ def test_an_explicit_solver_that_cannot_finish_is_refused_before_compiling():
     # n = 4 on Dopri8: its stability bounds the step to ~6 / omega_max; measured, the adaptive
     # run takes ~12,400 steps per orbit, so 2,000 cannot do.
     cfg = _cfg(booms={"modes": 4})
-    start = time.perf_counter()
     with pytest.raises(ValueError, match=r"^simulation\.max_steps = 2000: solver 'dopri8'"):
-        fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, solver="dopri8", max_steps=2000)
-    assert time.perf_counter() - start < 5.0
+        with _no_integration():
+            fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, solver="dopri8", max_steps=2000)
     # The bound is a lower bound: the real count exceeds it (0.1 orbit, Dopri8, n = 4).
     steps = fs.simulate(
         cfg.satellite, cfg.orbit, cfg.initial, orbits=0.1, saves=3, solver="dopri8", rtol=1e-6
