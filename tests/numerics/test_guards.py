@@ -89,6 +89,15 @@ def test_a_start_inside_the_range_runs():
     assert np.isfinite(traj.pitch).all()
 
 
+def test_a_run_that_leaves_the_range_stops_with_an_error_that_says_so():
+    # Inside the range at the start (q1 = 0.5 m) but thrown out of it: the first mode (~0.03
+    # rad/s) swings the tips by ~0.3 / 0.03 = 10 m, past the point where M(q) stops being
+    # positive definite (< 5 m, the test above), within a quarter period (~50 s).
+    cfg = _cfg(attitude={"modal_q": _q(0.5, 4 * 2), "modal_qdot": _q(0.3, 4 * 2)})
+    with pytest.raises(fs.IntegrationError, match="left the range of the small-deformation"):
+        fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=0.02, saves=3)
+
+
 def test_an_explicit_solver_that_cannot_finish_is_refused_before_compiling():
     # n = 4 on Dopri8: its stability bounds the step to ~6 / omega_max; measured, the adaptive
     # run takes ~12,400 steps per orbit, so 2,000 cannot do.

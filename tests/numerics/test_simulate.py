@@ -255,3 +255,22 @@ def test_runs_of_other_lengths_reuse_the_compiled_segments():
         _simulate._segment._cached._cache_size(),
         _simulate._start_segments._cached._cache_size(),
     ) == sizes
+
+
+def test_segmented_simulate_takes_the_steps_of_one_solve():
+    # simulate integrates in segments of at most SEGMENT_STEPS steps (host work in between);
+    # the segments must continue the one integration exactly: the same steps, bit for bit, as
+    # one diffrax solve over the whole run.
+    from flexsat import config
+    from flexsat._numerics import _simulate
+
+    cfg = config.load_config(None)
+    traj = fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=6, saves=31)
+    assert traj.num_steps > 2 * _simulate.SEGMENT_STEPS  # three segments at least
+    ys, _, steps = fs.solve(cfg.satellite, cfg.orbit, cfg.initial, traj.time)
+    assert int(steps) == traj.num_steps
+    big_n = 4 * cfg.satellite.booms.n_modes
+    ys = np.asarray(ys)
+    np.testing.assert_array_equal(traj.quaternion, ys[:, 0:4])
+    np.testing.assert_array_equal(traj.modal_q, ys[:, 7 : 7 + big_n])
+    np.testing.assert_array_equal(traj.modal_qdot, ys[:, 7 + big_n : 7 + 2 * big_n])
