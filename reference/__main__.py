@@ -1,11 +1,11 @@
 """``python -m reference [all|modes|static|trajectory|tables ...] [--quick] [--k 16,32,64]``.
 
 Regenerates the cached reference results as JSON under ``tests/data/reference/`` and renders
-their tables into ``docs/verification.md``. ``all`` (the default) is modes, static and tables;
-``trajectory`` (2-orbit runs, hours at K = 16 on two cores with an explicit solver) only when
-named. Not part of CI: modes and static take about 15 minutes on two cores (compiling the
-chain's Hessian at each K dominates); ``--quick`` uses coarser chains (to try the code, not for
-the cache).
+their tables into ``docs/verification.md``. ``all`` (the default) is every part. Not part of
+CI: modes and static take about 15 minutes on two cores (compiling the chain's Hessian at each K
+dominates), the trajectories (the chain reduced to its lowest cantilever mode per plane, K = 16,
+32, 64) about 11 minutes a case; ``--quick`` uses coarser chains (to try the code, not for the
+cache).
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ import numpy as np
 from flexsat._files import write_text
 
 from . import cases as C
-from .analysis import initial_state, natural_frequencies, trajectory
-from .chain import Chain
+from .analysis import natural_frequencies
+from .chain import Chain, dcm_from_angles
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "tests" / "data" / "reference"
@@ -114,40 +114,82 @@ def run_static(ks):
     _write("static", {**_meta(ks, time.perf_counter() - t0), "cases": out})
 
 
-def run_trajectory(ks, saves=201, orbits=2.0, rtol=1e-10, atol=1e-12, solver="dopri8"):
+def run_trajectory(
+    ks, cases=None, r=C.TRAJECTORY_MODES, saves=201, orbits=2.0, rtol=1e-11, atol=1e-13
+):
+    """2-orbit runs of the chain reduced to its booms' lowest r cantilever modes per plane
+    (``reduced.py``), extrapolated in K; and of the rigid satellite (r = 0) once."""
+    from .reduced import Reduced, cantilever_basis
+    from .reduced import initial_state as reduced_start
+    from .reduced import trajectory as reduced_trajectory
+
     t0 = time.perf_counter()
     out = {}
     for name, case in C.TRAJECTORY_CASES.items():
-        per_k = []
-        for k in ks:
+        if cases and name not in cases:
+            continue
+        orb = case["satellite"]["orbit"]
+        period = 2 * np.pi * np.sqrt(orb["semi_major_axis"] ** 3 / orb["mu"])
+        ts = np.linspace(0.0, orbits * period, saves)
+        dcm = dcm_from_angles(*C.ANGLES, orientation=case["orientation"])
+
+        def run(k, modes, label):
             ch = Chain.from_dict(case["satellite"], k)
-            orb = case["satellite"]["orbit"]
-            period = 2 * np.pi * np.sqrt(orb["semi_major_axis"] ** 3 / orb["mu"])
-            ts = np.linspace(0.0, orbits * period, saves)
-            y0 = initial_state(ch, C.ANGLES, case["orientation"])
-            r = trajectory(ch, y0, ts, rtol=rtol, atol=atol, solver=solver)
-            per_k.append(r)
+            phi, freqs = cantilever_basis(ch, modes) if modes else (np.zeros((4 * k, 0)), None)
+            red = Reduced(ch, jax.numpy.asarray(phi))
+            t_start = time.perf_counter()
+
+            def progress(frac, steps):
+                print(
+                    f"  {label}: {frac:4.0%}, {steps} steps, {time.perf_counter() - t_start:.0f} s",
+                    flush=True,
+                )
+
+            res = reduced_trajectory(
+                red, reduced_start(red, dcm), ts, rtol=rtol, atol=atol, progress=progress
+            )
             print(
-                f"trajectory {name} K={k}: {r['steps']} steps, {r['seconds']:.1f} s, "
-                f"final angles {r['angles'][-1]}",
+                f"trajectory {name} {label}: {res['steps']} steps, {res['seconds']:.1f} s, "
+                f"final angles {res['angles'][-1]}",
                 flush=True,
             )
-        ang = np.array([r["angles"] for r in per_k])  # (K, T, 3)
-        ext, order, err = C.richardson(ks, ang)
+            return res, freqs
+
+        rigid, _ = run(ks[0], 0, "rigid")
+        per_k, freqs = [], []
+        for k in ks:
+            res, f = run(k, r, f"K={k}, r={r}")
+            per_k.append(res)
+            freqs.append(f[0].tolist())
+        ang = np.array([res["angles"] for res in per_k])  # (K, T, 3)
+        ext, _, err = C.richardson(ks, ang)
+        # the observed order on the whole run: ratio of successive changes in the max norm
+        d1 = np.abs(ang[-2] - ang[-3]).max(axis=0)
+        d2 = np.abs(ang[-1] - ang[-2]).max(axis=0)
         out[name] = {
             **case,
             "angles_at_start": list(C.ANGLES),
             "orbits": orbits,
+            "modes_per_plane": r,
+            "cantilever_frequencies_rad_s": freqs,
             "times_s": ts.tolist(),
-            "solver": {"name": solver, "rtol": rtol, "atol": atol},
-            "steps": [r["steps"] for r in per_k],
-            "seconds": [round(r["seconds"], 1) for r in per_k],
+            "solver": {"name": "dopri8", "rtol": rtol, "atol": atol},
+            "steps": [res["steps"] for res in per_k],
+            "seconds": [round(res["seconds"], 1) for res in per_k],
             "per_k": {"angles_rad": ang.tolist()},
             "extrapolated_angles_rad": ext.tolist(),
+            "observed_order": np.log2(d1 / d2).tolist(),
             "max_error_estimate_rad": np.max(err, axis=0).tolist(),
-            "error_estimate_rad": err.tolist(),
+            "rigid_angles_rad": rigid["angles"].tolist(),
+            "max_flexible_effect_rad": np.abs(ext - rigid["angles"]).max(axis=0).tolist(),
         }
-    _write("trajectory", {**_meta(ks, time.perf_counter() - t0), "cases": out})
+    path, seconds = DATA / "trajectory.json", time.perf_counter() - t0
+    if cases and path.exists():  # merge (read now: another process may have written meanwhile)
+        old = json.loads(path.read_text(encoding="utf-8"))
+        if tuple(old["k_links"]) == tuple(ks):
+            out = {**{k: v for k, v in old["cases"].items() if k in C.TRAJECTORY_CASES}, **out}
+            seconds += old["seconds"]
+    _write("trajectory", {**_meta(ks, seconds), "cases": out})
 
 
 def main(argv=None):
@@ -160,8 +202,10 @@ def main(argv=None):
     )
     ap.add_argument("--quick", action="store_true", help="coarser chains (not for the cache)")
     ap.add_argument("--k", help="links per boom for modes and static, e.g. 16,32,64 (doubling)")
-    ap.add_argument("--cases", help="with modes: only these cases (comma-separated), merged")
-    ap.add_argument("--k-trajectory", help="links per boom for trajectories, e.g. 4,8,16")
+    ap.add_argument(
+        "--cases", help="with modes or trajectory: only these cases (comma-separated), merged"
+    )
+    ap.add_argument("--k-trajectory", help="links per boom for trajectories, e.g. 16,32,64")
     args = ap.parse_args(argv)
     what = set(args.what)
     bad = what - {"all", "modes", "static", "trajectory", "tables"}
@@ -177,15 +221,15 @@ def main(argv=None):
     ks = (8, 16, 32) if args.quick else (16, 32, 64)
     if args.k:
         ks = tuple(int(x) for x in args.k.split(","))
-    kt = (2, 4, 8) if args.quick else (4, 8, 16)
+    kt = (4, 8, 16) if args.quick else (16, 32, 64)
     if args.k_trajectory:
         kt = tuple(int(x) for x in args.k_trajectory.split(","))
     if what & {"all", "modes"}:
         run_modes(ks, set(args.cases.split(",")) if args.cases else None)
     if what & {"all", "static"}:
         run_static(ks)
-    if "trajectory" in what:
-        run_trajectory(kt)
+    if what & {"all", "trajectory"}:
+        run_trajectory(kt, set(args.cases.split(",")) if args.cases else None)
     if what & {"all", "tables"}:
         from .tables import render
 

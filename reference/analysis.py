@@ -1,4 +1,4 @@
-"""Relative equilibrium, linearisation and natural frequencies of the chain model; trajectories.
+"""Relative equilibrium, linearisation and natural frequencies of the chain model.
 
 Circular orbit of mean motion n. In the orbital frame (rotating at the constant rate n about
 z2) the system is autonomous, with generalized coordinates q = (dphi, theta): dphi a small
@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import time
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -26,14 +25,11 @@ import numpy as np
 
 from .chain import (
     Chain,
-    angles_from_dcm,
-    dcm_from_angles,
     hat,
     kinetic,
     nodes,
     nominal_dcm,
     potential,
-    vector_field,
 )
 
 
@@ -126,50 +122,4 @@ def natural_frequencies(ch: Chain, orientation="along_track", count=12):
         "equilibrium_dcm": c_eq.tolist(),
         "tip_deflection_m": (tips - straight).tolist(),
         "seconds": time.perf_counter() - t0,
-    }
-
-
-def initial_state(ch: Chain, angles, orientation="along_track", true_anomaly=0.0):
-    """Booms straight at rest in the body, body rates zero relative to the orbital frame."""
-    c = dcm_from_angles(*angles, orientation=orientation)
-    e, a = ch.eccentricity, ch.semi_major_axis
-    p = a * (1 - e * e)
-    nudot = np.sqrt(ch.mu / p**3) * (1 + e * np.cos(true_anomaly)) ** 2
-    w = nudot * c[:, 1]
-    na = ch.n_angles
-    return np.concatenate([c.ravel(), w, np.zeros(2 * na), [true_anomaly]])
-
-
-def trajectory(ch: Chain, y0, ts, rtol=1e-10, atol=1e-12, solver="kvaerno5", max_steps=10**6):
-    """Angles (pitch, yaw, roll) at times ts, plus the step count and wall time."""
-    term = diffrax.ODETerm(lambda t, y, args: vector_field(ch, y))
-    sol = diffrax.Kvaerno5() if solver == "kvaerno5" else diffrax.Dopri8()
-    ts = jnp.asarray(ts)
-
-    @jax.jit
-    def run(y0):
-        return diffrax.diffeqsolve(
-            term,
-            sol,
-            ts[0],
-            ts[-1],
-            None,
-            jnp.asarray(y0),
-            saveat=diffrax.SaveAt(ts=ts),
-            stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
-            max_steps=max_steps,
-        )
-
-    t0 = time.perf_counter()
-    out = run(y0)
-    ys = np.asarray(out.ys)
-    wall = time.perf_counter() - t0
-    c = ys[:, :9].reshape(-1, 3, 3)
-    u, _, vt = np.linalg.svd(c)  # the DCM is integrated directly; re-orthonormalise
-    c = u @ vt
-    return {
-        "angles": np.stack(angles_from_dcm(c), axis=1),
-        "steps": int(out.stats["num_steps"]),
-        "seconds": wall,
-        "ys": ys,
     }

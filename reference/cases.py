@@ -62,9 +62,11 @@ STATIC_CASES = {
     "swept_bow_6pct": variant(mount_angle=0.3, bending_stiffness=0.075),
 }
 
-# 2-orbit trajectories from pitch 0.1, yaw 0.02, roll 0.05 rad, booms straight at rest, body
-# rates zero relative to the orbital frame.
+# 2-orbit trajectories from pitch 0.1, yaw 0.02, roll 0.05 rad (flexsat's default start), booms
+# straight at rest, body rates zero relative to the orbital frame; the chain reduced to the lowest
+# TRAJECTORY_MODES cantilever modes per boom and plane (reduced.py), flexsat at n = that.
 ANGLES = (0.1, 0.02, 0.05)
+TRAJECTORY_MODES = 1
 TRAJECTORY_CASES = {
     "circular": variant(),
     "elliptic": {

@@ -25,8 +25,9 @@ T = 1/2 w.J0 w + sum of the rods' and tips' kinetic energies (velocities relativ
 body axes: w x r + r') - |p|^2 / (2 M), p the total momentum relative to P; the gravity-gradient
 potential V = (mu / 2 r^3)(3 k.Theta k - tr Theta) = (mu / 2 r^3)(tr S - 3 k.S k), S the second
 moment of all mass about the centre of mass, k the unit radius vector (Earth to satellite) in
-body axes. The equations: Euler-Poincare for the hub, d/dt dT/dw + w x dT/dw = k x dV/dk, and
-Lagrange for the joint angles; every derivative by automatic differentiation.
+body axes. The equations (``reduced.py``, whose basis may be the identity): Euler-Poincare for
+the hub, d/dt dT/dw + w x dT/dw = k x dV/dk, and Lagrange for the joint angles; every
+derivative by automatic differentiation.
 
 Attitude: the direction-cosine matrix C[i, j] = x_i . z_j (orbital frame z) is a state,
 C' = -[w_rel]x C with w_rel = w - nu' C z2. Orbit: Keplerian, true anomaly nu a state,
@@ -138,10 +139,11 @@ def _rot(a, b):
     return rz, ry
 
 
-def nodes_and_rates(ch: Chain, theta, thetadot):
+def nodes_and_rates(ch: Chain, theta, thetadot, unroll=1):
     """Node positions and their rates in the body (2 booms, K + 1, 3), relative to P, body axes.
 
-    theta, thetadot (4K,) ordered [boom, joint, plane]. The scan carries each link's rotation R
+    theta, thetadot (4K,) ordered [boom, joint, plane]; `unroll` (static) unrolls the scan over the
+    joints (faster to run, slower to compile). The scan carries each link's rotation R
     (boom basis) and angular velocity relative to the hub, omega = omega_prev + R_prev (a' n -
     b' R_n(a) t), so no derivative is taken inside (cheaper to differentiate twice).
     """
@@ -161,7 +163,9 @@ def nodes_and_rates(ch: Chain, theta, thetadot):
             d = r[:, 0]
             return (r, om), (d, jnp.cross(om, d))
 
-        _, (dirs, ddirs) = jax.lax.scan(step, (jnp.eye(3), jnp.zeros(3)), (angb, rateb))
+        _, (dirs, ddirs) = jax.lax.scan(
+            step, (jnp.eye(3), jnp.zeros(3)), (angb, rateb), unroll=unroll
+        )
         pts = jnp.cumsum(el * dirs @ basis.T, axis=0)
         vel = jnp.cumsum(el * ddirs @ basis.T, axis=0)
         return (
@@ -172,18 +176,18 @@ def nodes_and_rates(ch: Chain, theta, thetadot):
     return jax.vmap(one)(roots, bases, ang, rate)
 
 
-def nodes(ch: Chain, theta):
-    return nodes_and_rates(ch, theta, jnp.zeros_like(theta))[0]
+def nodes(ch: Chain, theta, unroll=1):
+    return nodes_and_rates(ch, theta, jnp.zeros_like(theta), unroll)[0]
 
 
 def _masses(ch: Chain):
     return ch.boom_mass / ch.k_links, ch.tip_mass
 
 
-def kinetic(ch: Chain, theta, w, thetadot):
+def kinetic(ch: Chain, theta, w, thetadot, unroll=1):
     """Kinetic energy relative to the centre of mass (J)."""
     ml, m2 = _masses(ch)
-    p, pdot = nodes_and_rates(ch, theta, thetadot)
+    p, pdot = nodes_and_rates(ch, theta, thetadot, unroll)
     v = jnp.cross(w, p) + pdot  # (2, K+1, 3)
     va, vb = v[:, :-1], v[:, 1:]
     t_rods = ml / 6.0 * jnp.sum(va * va + va * vb + vb * vb)
@@ -193,10 +197,10 @@ def kinetic(ch: Chain, theta, w, thetadot):
     return 0.5 * jnp.sum(j0 * w * w) + t_rods + t_tips - 0.5 * mom @ mom / ch.total_mass
 
 
-def second_moment(ch: Chain, theta):
+def second_moment(ch: Chain, theta, unroll=1):
     """S = sum m r r^T about the centre of mass (kg m^2), and the centre of mass (3,)."""
     ml, m2 = _masses(ch)
-    p = nodes(ch, theta)
+    p = nodes(ch, theta, unroll)
     a, b = p[:, :-1], p[:, 1:]
     s = ml * (
         jnp.einsum("bki,bkj->ij", a, a) / 3.0
@@ -212,36 +216,13 @@ def second_moment(ch: Chain, theta):
     return s - ch.total_mass * jnp.outer(c, c), c
 
 
-def potential(ch: Chain, theta, k, mu_r3):
+def potential(ch: Chain, theta, k, mu_r3, unroll=1):
     """Gravity-gradient plus joint-spring potential (J)."""
-    s, _ = second_moment(ch, theta)
+    s, _ = second_moment(ch, theta, unroll)
     v_grav = 0.5 * mu_r3 * (jnp.trace(s) - 3.0 * k @ s @ k)
     ang = theta.reshape(2, ch.k_links, 2)
     v_el = 0.5 * jnp.sum(ch.joint_stiffness().T[None] * ang**2)
     return v_grav + v_el
-
-
-def accelerations(ch: Chain, theta, w, thetadot, k, mu_r3):
-    """(w', theta'') from the Euler-Poincare-Lagrange equations."""
-    nw = 3
-
-    def tfun(vel, th):
-        return kinetic(ch, th, vel[:nw], vel[nw:])
-
-    vel = jnp.concatenate([w, thetadot])
-    mass = jax.hessian(tfun)(jnp.zeros_like(vel), theta)
-    grad_v = jax.grad(tfun)
-    # d/dt (dT/dv) = M v' + (d/dtheta dT/dv) theta'
-    _, dp = jax.jvp(lambda th: grad_v(vel, th), (theta,), (thetadot,))
-    p = grad_v(vel, theta)
-    dt_dth = jax.grad(tfun, argnums=1)(vel, theta)
-    dv_dk = jax.grad(potential, argnums=2)(ch, theta, k, mu_r3)
-    dv_dth = jax.grad(potential, argnums=1)(ch, theta, k, mu_r3)
-    rhs_w = -jnp.cross(w, p[:nw]) + jnp.cross(k, dv_dk)
-    rhs_th = dt_dth - dv_dth
-    rhs = jnp.concatenate([rhs_w, rhs_th]) - dp
-    acc = jnp.linalg.solve(mass, rhs)
-    return acc[:nw], acc[nw:]
 
 
 def orbit_rates(ch: Chain, nu):
@@ -254,21 +235,6 @@ def orbit_rates(ch: Chain, nu):
 
 def hat(v):
     return jnp.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def vector_field(ch: Chain, y):
-    """y = (C (9), w (3), theta (4K), theta' (4K), nu)."""
-    na = ch.n_angles
-    c = y[:9].reshape(3, 3)
-    w = y[9:12]
-    theta = y[12 : 12 + na]
-    thetadot = y[12 + na : 12 + 2 * na]
-    nu = y[-1]
-    nudot, mu_r3 = orbit_rates(ch, nu)
-    w_rel = w - nudot * c[:, 1]
-    cdot = -hat(w_rel) @ c
-    wdot, thdd = accelerations(ch, theta, w, thetadot, c[:, 2], mu_r3)
-    return jnp.concatenate([cdot.ravel(), wdot, thetadot, thdd, jnp.atleast_1d(nudot)])
 
 
 # --- attitude conventions (README: C = C_nom R1(roll) R3(yaw) R2(pitch), passive) -----------

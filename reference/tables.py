@@ -66,32 +66,36 @@ def _static_table(doc) -> list[str]:
 
 def _trajectory_table(doc) -> list[str]:
     ks = doc["k_links"]
+    case0 = next(iter(doc["cases"].values()))
+    s = case0["solver"]
     rows = [
         "",
-        "2-orbit trajectories (pitch, yaw, roll in rad at the end; the error estimate is the "
-        "largest over the run):",
+        f"2-orbit trajectories of the chain reduced to its booms' lowest "
+        f"{case0['modes_per_plane']} cantilever mode{'s' * (case0['modes_per_plane'] > 1)} per "
+        "plane (`reference/reduced.py`; "
+        f"{s['name']}, rtol {s['rtol']:g}, atol {s['atol']:g}): pitch, yaw, roll (rad) at the "
+        "end; the observed order and the error estimate are the largest over the run and the "
+        "three angles; the booms' imprint is the largest difference from the rigid satellite:",
         "",
-        "| case | e | solver | steps per K | "
+        "| case | e | steps per K | "
         + " | ".join(f"K = {k}" for k in ks)
-        + " | extrapolated | max error estimate |",
-        "| --- | --- | --- | --- | " + " | ".join("---" for _ in ks) + " | --- | --- |",
+        + " | extrapolated | observed order | error estimate (rad) | booms' imprint (rad) |",
+        "| --- | --- | --- | " + " | ".join("---" for _ in ks) + " | --- | --- | --- | --- |",
     ]
     for name, case in doc["cases"].items():
         a = case["per_k"]["angles_rad"]
         ext = case["extrapolated_angles_rad"][-1]
-        err = case["max_error_estimate_rad"]
-        s = case["solver"]
+
+        def angles(v):
+            return "(" + ", ".join(f"{x:.9f}" for x in v) + ")"
+
         rows.append(
-            f"| {name} | {case['satellite']['orbit']['eccentricity']} | {s['name']} rtol "
-            f"{s['rtol']:g} | {', '.join(map(str, case['steps']))} | "
-            + " | ".join(
-                "(" + ", ".join(f"{x:.6f}" for x in a[j][-1]) + ")" for j in range(len(ks))
-            )
-            + " | ("
-            + ", ".join(f"{x:.8f}" for x in ext)
-            + ") | ("
-            + ", ".join(f"{x:.1e}" for x in err)
-            + ") |"
+            f"| {name} | {case['satellite']['orbit']['eccentricity']} | "
+            f"{', '.join(map(str, case['steps']))} | "
+            + " | ".join(angles(a[j][-1]) for j in range(len(ks)))
+            + f" | {angles(ext)} | {min(case['observed_order']):.2f} to "
+            f"{max(case['observed_order']):.2f} | {max(case['max_error_estimate_rad']):.1e} | "
+            f"{max(case['max_flexible_effect_rad']):.1e} |"
         )
     return rows
 

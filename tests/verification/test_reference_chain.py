@@ -175,3 +175,48 @@ def test_static_tip_deflection_against_reference(name):
     got = np.asarray(_equilibrium(cfg.satellite, cfg.orbit).tip_deflection[0])
     rel = np.linalg.norm(got - ref) / np.linalg.norm(ref)
     assert rel < bound, (rel, bound)
+
+
+# Whole 2-orbit runs from flexsat's default start (pitch 0.1, yaw 0.02, roll 0.05 rad, booms
+# straight at rest), circular and e = 0.05. The reference is the chain restricted to its booms'
+# lowest cantilever mode per plane (reference/reduced.py; the full chain's joint modes, up to
+# 2800 rad/s at K = 64, cannot be integrated for two orbits), with exact kinematics on that
+# subspace, so the comparison is of flexsat's equations, of second order in the deflection, on
+# the same modes (n = 1). One mode, because the chain's second cantilever mode (1.09 rad/s)
+# converges in K too slowly for its phase over two orbits (13,000 rad) to converge at K <= 64:
+# with it the runs at K = 16, 32, 64 differ by 5e-8 rad throughout and never extrapolate.
+TRAJECTORY_CASES = {"circular": 0.0, "elliptic": 0.05}
+# flexsat's neglected terms are of third order: relative to the booms' imprint on the attitude
+# they are of the order of the deflection over the length (here ~4e-4 at the tips, amplified a
+# few times by the light hub, as in the swept modes above). Bound: 1% of the imprint.
+TRAJECTORY_TOLERANCE = 1e-2
+
+
+@pytest.mark.slow  # two orbits at rtol 1e-11, n = 1, after a compile (~30 s a case on 2 cores)
+@pytest.mark.parametrize("name", list(TRAJECTORY_CASES))
+def test_two_orbit_trajectory_against_reference(name):
+    case = _load("trajectory")["cases"][name]
+    cfg = _config(n=case["modes_per_plane"], eccentricity=TRAJECTORY_CASES[name])
+    assert _same_parameters(case, cfg) == []
+    assert np.allclose(np.asarray(cfg.initial.angles), case["angles_at_start"], rtol=0, atol=0)
+    ts = np.asarray(case["times_s"])
+    ys, result, _ = flexsat.solve(
+        cfg.satellite, cfg.orbit, cfg.initial, ts, rtol=1e-11, atol=1e-13, max_steps=10**6
+    )
+    obs = flexsat.observables(flexsat.coefficients(cfg.satellite), ys)
+    got = np.stack([np.asarray(obs[k]) for k in ("pitch", "yaw", "roll")], axis=1)
+    ref = np.asarray(case["extrapolated_angles_rad"])
+    rigid = np.asarray(case["rigid_angles_rad"])
+    effect = np.abs(ref - rigid).max()  # what the flexible booms change in the attitude
+    assert effect > 1e-6  # the comparison is of something: 2.9e-6 rad on the default satellite
+    # The chain at K links converges to flexsat's run at second order: the difference falls
+    # four-fold per doubling of K (measured 3.97 to 3.99), flexsat sitting where the chain goes.
+    per_k = np.asarray(case["per_k"]["angles_rad"])
+    diffs = [np.abs(got - a).max() for a in per_k]
+    ratios = np.array(diffs[:-1]) / np.array(diffs[1:])
+    assert np.all((ratios > 3.0) & (ratios < 5.0)), diffs
+    # The extrapolation's error is at most 1/7 of the estimate (reference/cases.py), a fraction
+    # of the bound; flexsat against it: measured 0.26% of the imprint (circular), 0.23% (e = 0.05).
+    assert max(case["max_error_estimate_rad"]) / 7.0 < TRAJECTORY_TOLERANCE * effect
+    err = np.abs(got - ref).max()
+    assert err < TRAJECTORY_TOLERANCE * effect, (err, effect)
