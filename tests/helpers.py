@@ -1,8 +1,11 @@
 """Shared test helpers: small satellites, tolerances, finite differences."""
 
+import contextlib
+
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import flexsat as fs
 
@@ -89,3 +92,17 @@ __all__ = [
     "rel_err",
     "tree_allclose",
 ]
+
+
+@contextlib.contextmanager
+def no_integration():
+    """Fail if ``simulate`` gets as far as compiling and starting the integration (an input it
+    must refuse before that)."""
+    from flexsat._numerics import _simulate
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the integration was started: the input was not refused before")
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(_simulate, "_integrate_in_segments", refuse)
+        yield

@@ -15,10 +15,9 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import MONTE_CARLO_TOML
+from helpers import MONTE_CARLO_TOML, no_integration
 
 import flexsat as fs
-from flexsat._numerics import _simulate
 from flexsat.cli import main
 from flexsat.io import load_results
 
@@ -63,12 +62,8 @@ def test_unusable_outputs_are_refused_before_any_work(tmp_path, capsys, monkeypa
     config = tmp_path / "c.toml"
     config.write_text(SHORT)
     monkeypatch.chdir(tmp_path)
-
-    def refuse(*a, **k):
-        raise AssertionError("the integration was started: the output was not refused before")
-
-    monkeypatch.setattr(_simulate, "_integrate_in_segments", refuse)
-    assert main(["simulate", str(config.name), *args]) == 2
+    with no_integration():
+        assert main(["simulate", str(config.name), *args]) == 2
     err = _one_line(capsys.readouterr().err)
     assert message in err
     assert config.read_text() == SHORT  # the configuration is intact

@@ -7,7 +7,6 @@ linearised modes for stability, a stopwatch and the step counter for the budget 
 
 from __future__ import annotations
 
-import contextlib
 import signal
 import subprocess
 import sys
@@ -19,24 +18,12 @@ import warnings
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import no_integration
 
 import flexsat as fs
 from flexsat import config
-from flexsat._numerics import _simulate
 from flexsat._numerics._simulate import _leading_minors, _model_margin
 from flexsat._physics._dynamics import schur_complement
-
-
-@contextlib.contextmanager
-def _no_integration():
-    """Fail if simulate gets as far as compiling and starting the integration."""
-
-    def refuse(*args, **kwargs):
-        raise AssertionError("the integration was started: the input was not refused before")
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(_simulate, "_integrate_in_segments", refuse)
-        yield
 
 
 def _cfg(**tables):
@@ -79,7 +66,7 @@ def test_a_start_the_determinant_test_missed_is_refused_before_compiling():
     assert np.linalg.det(s) / np.linalg.det(s0) > 1.0  # the determinant alone says "fine"
     assert np.linalg.eigvalsh(np.asarray(fs.mass_matrix(coeffs, q)))[0] < 0
     with pytest.raises(ValueError, match=r"^attitude\.modal_q = \[5\..*outside the range"):
-        with _no_integration():
+        with no_integration():
             fs.simulate(cfg.satellite, cfg.orbit, cfg.initial)
 
 
@@ -103,7 +90,7 @@ def test_an_explicit_solver_that_cannot_finish_is_refused_before_compiling():
     # run takes ~12,400 steps per orbit, so 2,000 cannot do.
     cfg = _cfg(booms={"modes": 4})
     with pytest.raises(ValueError, match=r"^simulation\.max_steps = 2000: solver 'dopri8'"):
-        with _no_integration():
+        with no_integration():
             fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, solver="dopri8", max_steps=2000)
     # The bound is a lower bound: the real count exceeds it (0.1 orbit, Dopri8, n = 4).
     steps = fs.simulate(
