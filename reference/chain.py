@@ -139,11 +139,10 @@ def _rot(a, b):
     return rz, ry
 
 
-def nodes_and_rates(ch: Chain, theta, thetadot, unroll=1):
+def nodes_and_rates(ch: Chain, theta, thetadot):
     """Node positions and their rates in the body (2 booms, K + 1, 3), relative to P, body axes.
 
-    theta, thetadot (4K,) ordered [boom, joint, plane]; `unroll` (static) unrolls the scan over the
-    joints (faster to run, slower to compile). The scan carries each link's rotation R
+    theta, thetadot (4K,) ordered [boom, joint, plane]. The scan carries each link's rotation R
     (boom basis) and angular velocity relative to the hub, omega = omega_prev + R_prev (a' n -
     b' R_n(a) t), so no derivative is taken inside (cheaper to differentiate twice).
     """
@@ -163,9 +162,7 @@ def nodes_and_rates(ch: Chain, theta, thetadot, unroll=1):
             d = r[:, 0]
             return (r, om), (d, jnp.cross(om, d))
 
-        _, (dirs, ddirs) = jax.lax.scan(
-            step, (jnp.eye(3), jnp.zeros(3)), (angb, rateb), unroll=unroll
-        )
+        _, (dirs, ddirs) = jax.lax.scan(step, (jnp.eye(3), jnp.zeros(3)), (angb, rateb))
         pts = jnp.cumsum(el * dirs @ basis.T, axis=0)
         vel = jnp.cumsum(el * ddirs @ basis.T, axis=0)
         return (
@@ -176,18 +173,18 @@ def nodes_and_rates(ch: Chain, theta, thetadot, unroll=1):
     return jax.vmap(one)(roots, bases, ang, rate)
 
 
-def nodes(ch: Chain, theta, unroll=1):
-    return nodes_and_rates(ch, theta, jnp.zeros_like(theta), unroll)[0]
+def nodes(ch: Chain, theta):
+    return nodes_and_rates(ch, theta, jnp.zeros_like(theta))[0]
 
 
 def _masses(ch: Chain):
     return ch.boom_mass / ch.k_links, ch.tip_mass
 
 
-def kinetic(ch: Chain, theta, w, thetadot, unroll=1):
+def kinetic(ch: Chain, theta, w, thetadot):
     """Kinetic energy relative to the centre of mass (J)."""
     ml, m2 = _masses(ch)
-    p, pdot = nodes_and_rates(ch, theta, thetadot, unroll)
+    p, pdot = nodes_and_rates(ch, theta, thetadot)
     v = jnp.cross(w, p) + pdot  # (2, K+1, 3)
     va, vb = v[:, :-1], v[:, 1:]
     t_rods = ml / 6.0 * jnp.sum(va * va + va * vb + vb * vb)
@@ -197,10 +194,10 @@ def kinetic(ch: Chain, theta, w, thetadot, unroll=1):
     return 0.5 * jnp.sum(j0 * w * w) + t_rods + t_tips - 0.5 * mom @ mom / ch.total_mass
 
 
-def second_moment(ch: Chain, theta, unroll=1):
+def second_moment(ch: Chain, theta):
     """S = sum m r r^T about the centre of mass (kg m^2), and the centre of mass (3,)."""
     ml, m2 = _masses(ch)
-    p = nodes(ch, theta, unroll)
+    p = nodes(ch, theta)
     a, b = p[:, :-1], p[:, 1:]
     s = ml * (
         jnp.einsum("bki,bkj->ij", a, a) / 3.0
@@ -216,9 +213,9 @@ def second_moment(ch: Chain, theta, unroll=1):
     return s - ch.total_mass * jnp.outer(c, c), c
 
 
-def potential(ch: Chain, theta, k, mu_r3, unroll=1):
+def potential(ch: Chain, theta, k, mu_r3):
     """Gravity-gradient plus joint-spring potential (J)."""
-    s, _ = second_moment(ch, theta, unroll)
+    s, _ = second_moment(ch, theta)
     v_grav = 0.5 * mu_r3 * (jnp.trace(s) - 3.0 * k @ s @ k)
     ang = theta.reshape(2, ch.k_links, 2)
     v_el = 0.5 * jnp.sum(ch.joint_stiffness().T[None] * ang**2)

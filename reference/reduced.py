@@ -64,7 +64,6 @@ class Reduced(eqx.Module):
 
     chain: Chain
     basis: jax.Array  # (4K, m)
-    unroll: int = eqx.field(static=True, default=1)  # of the scan over the joints
 
     @property
     def n_coordinates(self) -> int:
@@ -73,14 +72,14 @@ class Reduced(eqx.Module):
 
 def accelerations(red: Reduced, eta, w, etadot, k, mu_r3):
     """(w', eta'') from the Euler-Poincare-Lagrange equations of the reduced chain."""
-    ch, phi, un = red.chain, red.basis, red.unroll
+    ch, phi = red.chain, red.basis
     nw = 3
 
     def tfun(vel, e):
-        return kinetic(ch, phi @ e, vel[:nw], phi @ vel[nw:], un)
+        return kinetic(ch, phi @ e, vel[:nw], phi @ vel[nw:])
 
     def vfun(e, kk):
-        return potential(ch, phi @ e, kk, mu_r3, un)
+        return potential(ch, phi @ e, kk, mu_r3)
 
     vel = jnp.concatenate([w, etadot])
     mass = jax.hessian(tfun)(jnp.zeros_like(vel), eta)
@@ -110,10 +109,7 @@ def vector_field(red: Reduced, y):
 
 def initial_state(red: Reduced, dcm, true_anomaly=0.0):
     """Booms straight at rest in the body, body rates zero relative to the orbital frame."""
-    ch = red.chain
-    e, a = float(ch.eccentricity), float(ch.semi_major_axis)
-    p = a * (1 - e * e)
-    nudot = np.sqrt(float(ch.mu) / p**3) * (1 + e * np.cos(true_anomaly)) ** 2
+    nudot = float(orbit_rates(red.chain, true_anomaly)[0])
     c = np.asarray(dcm, dtype=float)
     m = red.n_coordinates
     return np.concatenate([c.ravel(), nudot * c[:, 1], np.zeros(2 * m), [true_anomaly]])
@@ -166,5 +162,4 @@ def trajectory(red: Reduced, y0, ts, rtol=1e-11, atol=1e-13, chunks=20, progress
         "angles": np.stack(angles_from_dcm(u @ vt), axis=1),
         "steps": steps,
         "seconds": time.perf_counter() - t0,
-        "ys": ys,
     }
