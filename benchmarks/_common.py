@@ -9,7 +9,7 @@ import statistics
 import time
 from pathlib import Path
 
-from flexsat._files import write_text
+from flexsat._interface._files import write_text
 
 RESULTS = Path(__file__).parent / "results"
 

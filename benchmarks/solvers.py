@@ -14,7 +14,7 @@ settings (the exponential integrator at rtol 1e-8 / atol 1e-9) and Dopri8 at rto
   rtol 1e-11 / atol 1e-14; ``tip_error_rel``: largest tip-deflection error over the run
   relative to the largest tip deflection;
 - ``batch32_samples_per_s``: one orbit of 32 samples (initial angles differ, the satellite is
-  shared) in one vmapped program (``flexsat._studies._montecarlo.solve_batch``), warm, adaptive
+  shared) in one vmapped program (``flexsat._studies._montecarlo_kernel.solve_batch``), warm, adaptive
   steps;
 - ``mc_samples_per_s`` / ``mc2_samples_per_s``: ``flexsat.monte_carlo`` end to end (chunks of
   32, store writes included) of a one-orbit study of the satellite with its tip mass (5%),
@@ -37,7 +37,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import flexsat as fs  # noqa: E402
-from flexsat._studies._montecarlo import solve_batch, stack  # noqa: E402
+from flexsat._studies._montecarlo_kernel import solve_batch, stack  # noqa: E402
 
 from ._common import machine, median_time, write  # noqa: E402
 
@@ -111,7 +111,7 @@ def monte_carlo_rates(sat, orbit, solver, rtol, atol, workers: bool) -> dict:
     import tempfile
     from pathlib import Path
 
-    from flexsat import _montecarlo
+    from flexsat._interface import _runner as _montecarlo
 
     out = {}
     with tempfile.TemporaryDirectory() as tmp:

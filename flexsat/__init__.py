@@ -18,9 +18,9 @@ from ._version import __version__ as __version__
 # public name -> (module, name in it; None: the module itself)
 _PUBLIC: dict[str, tuple[str, str | None]] = {
     "io": (".io", None),
-    "draw_samples": ("._montecarlo", "draw_samples"),
-    "monte_carlo": ("._montecarlo", "monte_carlo"),
-    "open_monte_carlo": ("._montecarlo", "open_monte_carlo"),
+    "draw_samples": ("._interface._runner", "draw_samples"),
+    "monte_carlo": ("._interface._runner", "monte_carlo"),
+    "open_monte_carlo": ("._interface._runner", "open_monte_carlo"),
     "Equilibrium": ("._numerics._linear", "Equilibrium"),
     "Modes": ("._numerics._linear", "Modes"),
     "equilibrium": ("._numerics._linear", "equilibrium"),
@@ -104,7 +104,7 @@ _PUBLIC: dict[str, tuple[str, str | None]] = {
     "misfit": ("._studies._fit", "misfit"),
     "observations": ("._studies._fit", "observations"),
     "observations_from_dataset": ("._studies._fit", "observations_from_dataset"),
-    "RESULT_CODES": ("._studies._montecarlo", "RESULT_CODES"),
+    "RESULT_CODES": ("._studies._montecarlo_kernel", "RESULT_CODES"),
     "monte_carlo_report": ("._studies._report", "monte_carlo_report"),
     "summarize_monte_carlo": ("._studies._report", "summarize_monte_carlo"),
     "Dispersion": ("._studies._sampling", "Dispersion"),
@@ -116,8 +116,8 @@ _PUBLIC: dict[str, tuple[str, str | None]] = {
     "sensitivity": ("._studies._sensitivity", "sensitivity"),
     "StabilityMap": ("._studies._stability", "StabilityMap"),
     "stability_map": ("._studies._stability", "stability_map"),
-    "plot_monte_carlo": (".plots", "plot_monte_carlo"),
-    "plot_stability": (".plots", "plot_stability"),
+    "plot_monte_carlo": ("._interface._plots", "plot_monte_carlo"),
+    "plot_stability": ("._interface._plots", "plot_stability"),
 }
 
 
@@ -126,7 +126,7 @@ def __getattr__(name: str):
         module, attr = _PUBLIC[name]
     except KeyError:
         raise AttributeError(f"module 'flexsat' has no attribute {name!r}") from None
-    importlib.import_module(".io", __name__)  # registers Trajectory.to_xarray's layout
+    importlib.import_module("._interface._io", __name__)  # registers Trajectory.to_xarray's layout
     value = importlib.import_module(module, __name__)
     if attr is not None:
         value = getattr(value, attr)

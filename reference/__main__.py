@@ -20,7 +20,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from flexsat._files import write_text
+from flexsat._interface._files import write_text
 
 from . import cases as C
 from .analysis import natural_frequencies

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from flexsat._files import write_text
+from flexsat._interface._files import write_text
 
 BEGIN, END = "<!-- table:reference -->", "<!-- /table:reference -->"
 

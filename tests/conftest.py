@@ -85,7 +85,7 @@ def pytest_sessionfinish(session, exitstatus):
         return
     import json
 
-    from flexsat._files import write_text
+    from flexsat._interface._files import write_text
 
     doc = {
         "about": "seconds per test file from a whole run (pytest --store-durations); orders the "

@@ -58,7 +58,7 @@ def test_mkdocs_build_strict(tmp_path):
 def test_configuration_reference_covers_the_schema():
     """Every key the configuration parser accepts has a row with its type, default and a
     description (unit, range) in the generated reference."""
-    from flexsat import _schema
+    from flexsat._interface import _schema
     from flexsat._studies import _sampling
 
     page = docs_hooks.config_reference()
@@ -96,7 +96,7 @@ def test_cli_reference_covers_the_parser():
     """Every command and option of the command line appears in the generated reference."""
     import argparse
 
-    from flexsat.cli import _parser
+    from flexsat._interface._cli import _parser
 
     page = docs_hooks.cli_reference()
     sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))

@@ -2,9 +2,10 @@
 
 Layers, lowest first: ``flexsat._version``; ``flexsat._physics`` (the model); ``flexsat._numerics``
 (integration, linearisation, parameters); ``flexsat._studies`` (fit, design, sensitivity,
-stability, sampling, the Monte Carlo kernel, reports); the interface (``config``, ``io``,
-``plots``, the Monte Carlo runner and store, ``cli``); and the public face
-``flexsat/__init__.py``, which only re-exports. Every import is counted, also those inside
+stability, sampling, the Monte Carlo kernel, reports); ``flexsat._interface`` (configuration,
+files, figures, the Monte Carlo runner and store, the command line); and the public face:
+``flexsat/__init__.py`` and the thin modules ``flexsat.cli``, ``config``, ``io`` and ``plots``,
+which only re-export. Every import is counted, also those inside
 functions (a lazy import that runs back up is still a back-up import).
 """
 
@@ -17,7 +18,7 @@ from pathlib import Path
 import flexsat
 
 PACKAGE = Path(flexsat.__file__).parent
-LAYERS = {"_version": 0, "_physics": 1, "_numerics": 2, "_studies": 3}
+LAYERS = {"_version": 0, "_physics": 1, "_numerics": 2, "_studies": 3, "_interface": 4}
 INTERFACE, FACE = 4, 5
 
 
@@ -28,9 +29,9 @@ def _module_name(path: Path) -> str:
 
 def _layer(module: str) -> int:
     parts = module.split(".")
-    if parts == ["flexsat"]:
-        return FACE
-    return LAYERS.get(parts[1], INTERFACE)
+    if parts == ["flexsat"] or parts[1] == "__main__" or not parts[1].startswith("_"):
+        return FACE  # __init__, __main__ and the thin public modules (cli, config, io, plots)
+    return LAYERS[parts[1]]
 
 
 def _imports() -> dict[str, set[str]]:
@@ -109,10 +110,11 @@ def test_layering_check_can_fail():
     assert _cycles(made_up) == [
         "flexsat._numerics._b -> flexsat._numerics._c -> flexsat._numerics._b"
     ]
-    assert _layer("flexsat.config") == INTERFACE and _layer("flexsat") == FACE
+    assert _layer("flexsat._interface._config") == INTERFACE and _layer("flexsat") == FACE
+    assert _layer("flexsat.config") == FACE  # the thin public modules re-export the interface
     graph = _imports()
     assert "flexsat._physics._coefficients" in graph["flexsat._physics._dynamics"]
-    assert "flexsat._numerics._simulate" in graph["flexsat.cli"]  # a lazy import is seen
+    assert "flexsat._numerics._simulate" in graph["flexsat._interface._cli"]  # a lazy import is seen
 
 
 def test_physics_imports_only_the_numerical_stack():

@@ -4,7 +4,7 @@
 not files in ``docs/``):
 
 - ``reference/configuration.md``: every key of every TOML table, from the schema
-  (``flexsat._schema._SCHEMA`` and the ``[montecarlo]`` keys of ``flexsat._studies._sampling``)
+  (``flexsat._interface._schema._SCHEMA`` and the ``[montecarlo]`` keys of ``flexsat._studies._sampling``)
   with its type, default, and the unit and range stated in the annotated configuration texts
   (``flexsat config --default`` and the tables' examples) or beside the models' defaults;
 - ``reference/cli.md``: every command and option of the ``flexsat`` command line, from its
@@ -46,12 +46,12 @@ API_PAGES = {
     ),
     "api/studies.md": (
         "Studies",
-        ("._studies", "._montecarlo"),
+        ("._studies", "._interface._runner"),
         "Identification, design, sensitivities, stability maps and Monte Carlo dispersion studies.",
     ),
     "api/interface.md": (
         "Configuration, files and figures",
-        (".io", ".plots", ".config"),
+        ("._interface._io", "._interface._plots", "._interface._config"),
         "The interface layer: configuration files, results files and figures.",
     ),
 }
@@ -159,7 +159,7 @@ def _cell(text: str) -> str:
 
 def config_reference() -> str:
     """The configuration reference page (Markdown)."""
-    from flexsat import _schema
+    from flexsat._interface import _schema
     from flexsat._physics import _aero, _control, _thermal
     from flexsat._studies import _sampling
 
@@ -186,7 +186,7 @@ def config_reference() -> str:
     out = [
         "# Configuration reference",
         "",
-        "<!-- Generated at build time by tools/docs_hooks.py from flexsat/_schema.py; "
+        "<!-- Generated at build time by tools/docs_hooks.py from flexsat/_interface/_schema.py; "
         "do not edit. -->",
         "",
         "A configuration is a TOML file of the tables below, in SI units (kg, m, s, N m^2) and "
@@ -259,7 +259,7 @@ def _fixed_width(prog):
 
 def cli_reference() -> str:
     """The command-line reference page (Markdown), from ``flexsat.cli``'s parser."""
-    from flexsat import cli
+    from flexsat._interface import _cli as cli
 
     parser = cli._parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
@@ -267,7 +267,7 @@ def cli_reference() -> str:
     out = [
         "# Command-line reference",
         "",
-        "<!-- Generated at build time by tools/docs_hooks.py from flexsat/cli.py; do not edit. -->",
+        "<!-- Generated at build time by tools/docs_hooks.py from flexsat/_interface/_cli.py; do not edit. -->",
         "",
         f"`flexsat COMMAND ...`: {parser.description} `flexsat --version` prints the version; "
         "`flexsat COMMAND --help` prints a command's options.",

@@ -21,7 +21,7 @@ from nbclient import NotebookClient
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from flexsat._files import write_text  # noqa: E402
+from flexsat._interface._files import write_text  # noqa: E402
 
 
 def clean(nb) -> None:

@@ -19,7 +19,7 @@ import hypothesis.strategies as st
 from hypothesis import HealthCheck, event, given, settings
 
 from flexsat._physics._control import CONTROL_TOML_EXAMPLE
-from flexsat._schema import _SCHEMA
+from flexsat._interface._schema import _SCHEMA
 from flexsat.config import DEFAULT_TOML, DESIGN_TOML_EXAMPLE, Config, parse_config
 
 

@@ -1,4 +1,4 @@
-"""Atomic outputs and output-path checks (``flexsat._files``), and their use by the writers.
+"""Atomic outputs and output-path checks (``flexsat._interface._files``), and their use by the writers.
 
 The guarantee: a process killed at any instant (``kill -9``) leaves under the final name either
 the old file or the complete new one. It is tested by killing, at random instants, a process
@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from flexsat import _files
+from flexsat._interface import _files
 from flexsat.io import ENGINE, save_results, write_json
 
 
@@ -64,7 +64,7 @@ _WRITER = textwrap.dedent(
     import numpy as np
     import xarray as xr
     from flexsat.io import save_results, write_json
-    from flexsat.plots import _new_figure, _save
+    from flexsat._interface._plots import _new_figure, _save
 
     kind, path = sys.argv[1], sys.argv[2]
     print("ready", flush=True)
@@ -145,7 +145,7 @@ def test_save_results_is_atomic_over_an_existing_file(tmp_path):
 
 
 def test_the_package_writes_files_only_through_atomic_output():
-    # Every writer of the package goes through flexsat._files: no direct write calls elsewhere
+    # Every writer of the package goes through flexsat._interface._files: no direct write calls elsewhere
     # (Zarr writes the store's chunk files itself; the store's done-markers, written after the
     # data and recording its checksums, make those safe: tests/interface/test_store.py).
     package = Path(_files.__file__).parent

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from flexsat import _cache
+from flexsat._interface import _cache
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -23,7 +23,7 @@ import pytest
 from helpers import MONTE_CARLO_TOML
 
 import flexsat as fs
-from flexsat import _store
+from flexsat._interface import _store
 from flexsat.cli import main
 
 TOML = MONTE_CARLO_TOML.format(samples=12, chunk=4)
@@ -236,7 +236,7 @@ def test_a_store_of_the_older_format_is_read_unverified_and_not_resumed(finished
 
 HOLD = """\
 import sys, time
-from flexsat import _store
+from flexsat._interface import _store
 lock = _store.WriterLock(sys.argv[1])
 lock.hold_{which}()
 print("held", flush=True)

@@ -90,7 +90,7 @@ def test_exponential_solver_gradient_matches_central_differences():
 def test_exponential_solver_under_vmap_equals_the_single_solves():
     """A Monte Carlo chunk with ``solver = "exprk4"`` (each sample's own linear part, computed
     inside the vmapped program) gives each sample's single solve."""
-    from flexsat._studies._montecarlo import solve_batch, stack
+    from flexsat._studies._montecarlo_kernel import solve_batch, stack
 
     orbit = fs.Orbit()
     sats = [default_like(n_modes=1, EJ=ej) for ej in (3.0, 5.0, 9.0)]

@@ -408,7 +408,7 @@ def test_bad_input_names_the_field(table, field):
 def test_thermal_curvature_named_in_results_dataset():
     # The NetCDF layout names the thermal columns of Trajectory.aux (checked on a stand-in
     # trajectory: a simulation would cost another compilation).
-    from flexsat.io import _aux_variables
+    from flexsat._interface._io import _aux_variables
 
     cfg = parse_config(tomllib.loads("[booms]\nmodes = 1\n[thermal]\ntime_constant = 10.0\n"))
     aux = np.arange(12.0).reshape(3, 4)

@@ -72,7 +72,7 @@ def _same_parameters(cached: dict, cfg) -> list[str]:
 
 
 def test_reference_is_independent_of_flexsat():
-    # The reference may use flexsat only to write files atomically (flexsat._files).
+    # The reference may use flexsat only to write files atomically (flexsat._interface._files).
     root = Path(__file__).resolve().parents[2] / "reference"
     found = set()
     for path in root.glob("*.py"):
@@ -82,7 +82,7 @@ def test_reference_is_independent_of_flexsat():
             elif isinstance(node, ast.ImportFrom) and not node.level:
                 if (node.module or "").split(".")[0] == "flexsat":
                     found.add(node.module)
-    assert found <= {"flexsat._files"}, found
+    assert found <= {"flexsat._interface._files"}, found
 
 
 def test_cache_matches_the_satellites_of_these_tests():

@@ -25,7 +25,7 @@ program, so only the summaries and the coarse series leave it.
 
 Chunks are pure functions of (configuration, chunk index): they run in this process, on a local
 process pool (``workers=K``, a Dask ``LocalCluster``) or on a Dask cluster (``scheduler=ADDRESS``);
-results are written by the caller into the store (``flexsat._store``) chunk by chunk, under the
+results are written by the caller into the store (``flexsat._interface._store``) chunk by chunk, under the
 store's lock (one writer at a time). A run started again on the same store verifies it (each
 done chunk's files against the sizes and hashes its marker recorded), recomputes the damaged
 chunks and skips the intact ones; ``open_monte_carlo`` (``flexsat report``) refuses a damaged
@@ -49,12 +49,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _store
-from ._numerics._parameters import BY_TOML_KEY
-from ._numerics._settings import EXPONENTIAL_SOLVERS
-from ._physics._checks import require_x64
-from ._physics._coefficients import coefficients
-from ._physics._observables import observables
-from ._studies._montecarlo import (
+from .._numerics._parameters import BY_TOML_KEY
+from .._numerics._settings import EXPONENTIAL_SOLVERS
+from .._physics._checks import require_x64
+from .._physics._coefficients import coefficients
+from .._physics._observables import observables
+from .._studies._montecarlo_kernel import (
     CODE_INVALID,
     RESULT_CODES,
     SERIES,
@@ -65,9 +65,9 @@ from ._studies._montecarlo import (
     stack,
     summarise_batch,
 )
-from ._studies._sampling import DISPERSIBLE, MonteCarloSettings
-from ._version import __version__
-from .config import Config, parse_config
+from .._studies._sampling import DISPERSIBLE, MonteCarloSettings
+from .._version import __version__
+from ._config import Config, parse_config
 
 
 @dataclasses.dataclass(frozen=True)
@@ -897,7 +897,7 @@ def _verified(path: Path, attrs: dict) -> None:
 def open_monte_carlo(store: str | Path):
     """A Monte Carlo store as an ``xarray.Dataset`` (dims ``sample`` and ``time``, lazy),
     verified first: every file of the done chunks matches the size and hash its done-marker
-    recorded (``flexsat._store``).
+    recorded (``flexsat._interface._store``).
 
     The attribute ``complete`` says whether every chunk was marked done; ``chunks_done`` counts
     them.

@@ -75,7 +75,7 @@ def _digest(file: Path) -> dict | None:
 
 
 def _write_json(file: Path, obj) -> None:
-    """Write `obj` as JSON to `file` atomically (``flexsat._files``)."""
+    """Write `obj` as JSON to `file` atomically (``flexsat._interface._files``)."""
     write_text(file, json.dumps(obj))
 
 

@@ -16,9 +16,9 @@ from typing import Any
 
 from ._default_toml import DEFAULT_TOML as DEFAULT_TOML
 from ._default_toml import DESIGN_TOML_EXAMPLE as DESIGN_TOML_EXAMPLE
-from ._physics import _aero, _control, _thermal
-from ._physics._checks import toml_key
-from ._physics._dynamics import SumTorque
+from .._physics import _aero, _control, _thermal
+from .._physics._checks import toml_key
+from .._physics._dynamics import SumTorque
 
 # Kind of each key: "number", "vector" (list of numbers), "number_or_vector", "int", "str",
 # "str_list" (list of strings), "bounds" (table of [lower, upper]), "bool", "matrix" (list of

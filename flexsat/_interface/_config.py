@@ -1,0 +1,284 @@
+"""TOML configuration: the satellite, its orbit, the initial conditions and the solver settings.
+
+A configuration is a TOML file with the tables ``[hub]``, ``[booms]``, ``[orbit]``,
+``[attitude]`` and ``[simulation]`` (see ``DEFAULT_TOML`` for every key, its unit and its default).
+Every key has a default, so a file need only name what differs from the built-in satellite; whole
+tables may be left out. All values are SI (kg, m, s, N m^2) and angles are radians.
+
+Parsing checks the TOML types here (a finite number where a number belongs: TOML's ``nan`` and
+``inf`` are refused; integers within 64 bits; no unknown tables or keys) and leaves the physical
+ranges to the ``__check_init__`` of ``flexsat.Hub``, ``Booms``, ``Orbit`` and
+``InitialConditions``, whose one-line ``ValueError`` messages name the TOML field
+(``booms.length = -1.0: must be finite and > 0``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from .._numerics._settings import SolverSettings, run_length_s
+from .._physics._initial import InitialConditions, initial_state
+from .._physics._orbit import Orbit
+from .._physics._satellite import Booms, Hub, Satellite
+from ._schema import DEFAULT_TOML, DESIGN_TOML_EXAMPLE, check_integers, merge, model_tables
+from .._studies._sampling import MonteCarloSettings, parse_montecarlo
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """A parsed configuration.
+
+    **Fields:**
+
+    - `satellite`, `orbit`, `initial`: the ``flexsat`` models.
+    - `duration_s` or `orbits`: the run length (s, or orbital periods); exactly one is not None.
+    - `saves`: the number of output times; `settings`: the integrator's ``SolverSettings``
+      (``rtol``, ``atol``, ``solver``, ``max_steps``; also readable one by one as properties).
+    - `raw`: the full configuration as a dict of tables, defaults filled in (what ``to_toml``
+      writes).
+    - `montecarlo`: the ``[montecarlo]`` settings (``flexsat.MonteCarloSettings``), or ``None``
+      when the file has no such table.
+    - `loads`: the ``flexsat.Load`` models of the optional environment tables (empty: none).
+    - `torque_law`: the control torque law of the optional control tables, or ``None``.
+    """
+
+    satellite: Satellite
+    orbit: Orbit
+    initial: InitialConditions
+    duration_s: float | None
+    orbits: float | None
+    saves: int
+    settings: SolverSettings
+    raw: dict
+    design: dict | None = None
+    montecarlo: MonteCarloSettings | None = None
+    loads: tuple = ()
+    torque_law: Any = None
+
+    rtol = property(lambda self: self.settings.rtol)
+    atol = property(lambda self: self.settings.atol)
+    solver = property(lambda self: self.settings.solver)
+    max_steps = property(lambda self: self.settings.max_steps)
+
+    @property
+    def orientation(self) -> str:
+        return self.initial.orientation
+
+    @property
+    def epoch(self) -> datetime.datetime | None:
+        """The UTC time of t = 0 (``[orbit] epoch``), or ``None`` when not given."""
+        text = self.raw["orbit"].get("epoch")
+        return None if text is None else parse_epoch(text)
+
+    @property
+    def total_duration_s(self) -> float:
+        """The run length in seconds."""
+        if self.duration_s is not None:
+            return self.duration_s
+        return float(self.orbits) * float(self.orbit.period)
+
+    def simulate_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of ``flexsat.simulate`` for these settings (config text included)."""
+        return {
+            "duration_s": self.duration_s,
+            "orbits": self.orbits,
+            "saves": self.saves,
+            "settings": self.settings,
+            "torque_law": self.torque_law,
+            "loads": self.loads,
+            "config_toml": self.to_toml(),
+        }
+
+    def to_toml(self) -> str:
+        """The full configuration (defaults filled in) as TOML text; parses back to this one."""
+        header = "# flexsat configuration (SI units, radians); see `flexsat config --default`\n\n"
+        return header + tomli_w.dumps(self.raw)
+
+
+def parse_epoch(text: str, name: str = "orbit.epoch") -> datetime.datetime:
+    """The UTC epoch of ``[orbit] epoch``: an ISO 8601 date and time in UTC (``Z`` or
+    ``+00:00``), e.g. ``"2026-03-20T12:00:00Z"``, as an aware ``datetime``.
+
+    **Raises:** ``ValueError`` (one line naming the field) for text that is not such a time.
+    """
+    example = "e.g. 2026-03-20T12:00:00Z"
+    try:
+        when = datetime.datetime.fromisoformat(str(text).strip())
+    except ValueError:
+        raise ValueError(f"{name} = {text!r}: not an ISO 8601 date and time ({example})") from None
+    if when.tzinfo is None or when.utcoffset() != datetime.timedelta(0):
+        raise ValueError(f"{name} = {text!r}: must be in UTC, ending in Z or +00:00 ({example})")
+    return when.astimezone(datetime.UTC)
+
+
+def parse_config(data: dict) -> Config:
+    """Build a ``Config`` from a dict of tables (as ``tomllib`` reads them).
+
+    **Raises:** ``ValueError`` (one line, naming the field, e.g. ``booms.length``) for unknown
+    tables or keys, values of the wrong type, length or range, non-finite numbers and integers
+    beyond 64 bits.
+    """
+    check_integers(data)
+    montecarlo = None
+    if isinstance(data, dict) and "montecarlo" in data:
+        # The optional [montecarlo] table is parsed on its own (flexsat._sampling).
+        data = dict(data)
+        montecarlo = parse_montecarlo(data.pop("montecarlo"))
+    raw = merge(data)
+    if montecarlo is not None:
+        raw["montecarlo"] = montecarlo.to_table()
+    hub, bm, orb, att, sim = (raw[t] for t in ("hub", "booms", "orbit", "attitude", "simulation"))
+    # Ranges, lengths and names are checked by the models' __check_init__, whose messages use the
+    # TOML names; only the settings that have no model are checked here.
+    satellite = Satellite(
+        Hub(hub["mass"], hub["inertia"]),
+        Booms(
+            length=bm["length"],
+            mass=bm["mass"],
+            tip_mass=bm["tip_mass"],
+            bending_stiffness=bm["bending_stiffness"],
+            mount_angle=bm["mount_angle"],
+            root_offset=bm["root_offset"],
+            log_decrement=bm["log_decrement"],
+            n_modes=bm["modes"],
+            mode_shape=bm["mode_shape"],
+            root_stiffness=bm.get("root_stiffness"),
+            root_damping=bm.get("root_damping", 0.0),
+        ),
+    )
+    orbit = Orbit(
+        orb["mu"],
+        orb["semi_major_axis"],
+        orb["eccentricity"],
+        orb["true_anomaly"],
+        inclination=orb["inclination"],
+        raan=orb["raan"],
+        arg_perigee=orb["arg_perigee"],
+    )
+    initial = InitialConditions(
+        angles=att["angles"],
+        rates=att["rates"],
+        q=None if "modal_q" not in att else np.asarray(att["modal_q"], float),
+        qdot=None if "modal_qdot" not in att else np.asarray(att["modal_qdot"], float),
+        orientation=att["orientation"],
+    )
+    initial_state(satellite, orbit, initial)  # checks the lengths of modal_q, modal_qdot
+    if "epoch" in orb:
+        parse_epoch(orb["epoch"])
+
+    orbits, duration = sim.get("orbits"), sim.get("duration")
+    run_length_s(orbit, duration_s=duration, orbits=orbits, saves=sim["saves"])
+    settings = SolverSettings(sim["rtol"], sim["atol"], sim["solver"], sim["max_steps"])
+    loads, torque_law = model_tables(raw)
+    return Config(
+        satellite=satellite,
+        orbit=orbit,
+        initial=initial,
+        duration_s=duration,
+        orbits=orbits,
+        saves=sim["saves"],
+        settings=settings,
+        raw=raw,
+        design=raw.get("design"),
+        montecarlo=montecarlo,
+        loads=loads,
+        torque_law=torque_law,
+    )
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Read a TOML configuration file (``None``: the built-in default, ``DEFAULT_TOML``).
+
+    **Raises:** ``FileNotFoundError`` if the file does not exist, ``IsADirectoryError`` if the
+    path is a directory (both ``OSError``); ``ValueError`` (one line) for invalid TOML or invalid
+    values (non-finite numbers included).
+    """
+    if path is None:
+        return parse_config(tomllib.loads(DEFAULT_TOML))
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path}: is a directory, not a TOML file")
+    if not path.is_file():
+        raise FileNotFoundError(f"config file not found: {path}")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{path}: invalid TOML: {err}") from None
+    except UnicodeDecodeError as err:
+        raise ValueError(f"{path}: not a UTF-8 text file: {err}") from None
+    return parse_config(data)
+
+
+def _floats(x) -> float | list[float]:
+    a = np.asarray(x, dtype=float)
+    return float(a) if a.ndim == 0 else [float(v) for v in a.ravel()]
+
+
+def config_from_models(
+    satellite: Satellite,
+    orbit: Orbit,
+    initial: InitialConditions | None = None,
+    **simulation,
+) -> Config:
+    """The ``Config`` of given models (for example to record the inputs of a ``Trajectory``).
+
+    `simulation`: keys of the ``[simulation]`` table (``orbits`` or ``duration``, ``saves``, ...);
+    those not given take their defaults.
+    """
+    initial = InitialConditions() if initial is None else initial
+    hub, bm = satellite.hub, satellite.booms
+    attitude: dict[str, Any] = {
+        "orientation": initial.orientation,
+        "angles": _floats(initial.angles),
+        "rates": _floats(initial.rates),
+    }
+    if initial.q is not None:
+        attitude["modal_q"] = _floats(initial.q)
+    if initial.qdot is not None:
+        attitude["modal_qdot"] = _floats(initial.qdot)
+    data = {
+        "hub": {"mass": _floats(hub.mass), "inertia": _floats(hub.inertia)},
+        "booms": {
+            "length": _floats(bm.length),
+            "mass": _floats(bm.mass),
+            "tip_mass": _floats(bm.tip_mass),
+            "bending_stiffness": _floats(bm.bending_stiffness),
+            "mount_angle": _floats(bm.mount_angle),
+            "root_offset": _floats(bm.root_offset),
+            "modes": int(bm.n_modes),
+            "log_decrement": _floats(bm.log_decrement),
+            "mode_shape": bm.mode_shape,
+            **({} if bm.root_stiffness is None else {"root_stiffness": _floats(bm.root_stiffness)}),
+            **({} if bm.root_stiffness is None else {"root_damping": _floats(bm.root_damping)}),
+        },
+        "orbit": {
+            "mu": _floats(orbit.mu),
+            "semi_major_axis": _floats(orbit.semi_major_axis),
+            "eccentricity": _floats(orbit.eccentricity),
+            "true_anomaly": _floats(orbit.true_anomaly),
+            "inclination": _floats(orbit.inclination),
+            "raan": _floats(orbit.raan),
+            "arg_perigee": _floats(orbit.arg_perigee),
+        },
+        "attitude": attitude,
+        "simulation": {k: v for k, v in simulation.items() if v is not None},
+    }
+    return parse_config(data)
+
+
+__all__ = [
+    "DEFAULT_TOML",
+    "DESIGN_TOML_EXAMPLE",
+    "parse_epoch",
+    "Config",
+    "config_from_models",
+    "load_config",
+    "parse_config",
+]

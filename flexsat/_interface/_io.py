@@ -1,0 +1,560 @@
+"""Results as ``xarray.Dataset`` and their netCDF files (h5netcdf engine).
+
+Layout of a results dataset (dimension ``time``; SI units, radians):
+
+- `time` (s); `quaternion` (time, quaternion_component) scalar-first, orbital frame -> body;
+  `dcm` (time, body_axis, orbital_axis) with C[i, j] = x_i . z_j;
+- `pitch`, `yaw`, `roll` (rad), offsets from the nominal orientation (2-3-1 sequence);
+- `omega` (time, body_axis): the body's inertial angular velocity in body axes (rad/s);
+- `modal_q`, `modal_qdot` (time, modal): the 4n modal coordinates (m, m/s), ordered boom 1
+  in-plane, boom 1 out-of-plane, boom 2 in-plane, boom 2 out-of-plane (coordinates
+  `modal_boom`, `modal_plane`, `modal_index` label them);
+- `tip_position` (time, boom, body_axis): tips in body axes relative to the hub's centre of mass
+  (m); `tip_deflection`: the same minus the undeformed tips;
+- `jacobi` (time): the energy in the orbiting frame (J), NaN on elliptic orbits where it is not
+  an integral; `true_anomaly` (time) (rad);
+- `boom_root`, `boom_axis`, `boom_inplane` (boom, body_axis): the undeformed boom geometry;
+- `thermal_curvature` (time, boom, bending_plane) (1/m), only with a ``[thermal]`` table: the
+  booms' thermal curvatures (``flexsat._thermal``);
+- `position_eci`, `velocity_eci` (time, eci_axis): the centre of mass on its Keplerian orbit in
+  the Earth-centred inertial frame of the orbit elements (m, m/s; attribute `inertial_frame`);
+- `quaternion_eci` (time, quaternion_component): scalar first, ECI frame to body (the same
+  convention as `quaternion`: ``dcm_from_quat(q)`` is C_eci, v_body = C_eci v_eci);
+- `time_utc` (time), only with ``[orbit] epoch``: the UTC time, written as CF time (``seconds
+  since EPOCH``), read back by xarray as ``datetime64``.
+
+CF-1.10: every variable has `long_name`, every numeric one `units` (``"1"``: dimensionless);
+`time_utc` has `standard_name` ``time``. `time` itself stays in seconds from the start (``s``).
+
+Dataset attributes: `Conventions` (``CF-1.10``), `config_toml` (the full configuration, see
+``flexsat.config``), `flexsat_version`, `orientation`, `created` (UTC, ISO 8601), `num_steps`,
+`orbital_period_s`, `n_modes`, `inertial_frame`, `epoch` (only with ``[orbit] epoch``).
+
+Linear models (``flexsat.linear_model``, ``flexsat linearize``; docs/linearize.md):
+``save_linear_model`` writes ``.npz``, ``.mat`` (scipy) or ``.json`` by suffix,
+``load_linear_model`` reads them back.
+"""
+
+from __future__ import annotations
+
+import datetime
+import io as io_module
+import json
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ._files import atomic_output, write_bytes, write_text
+from .._numerics._linear_model import (
+    ARRAYS,
+    NAMES,
+    SCHEMA,
+    UNITS,
+    LinearModel,
+    register_linear_model_writer,
+)
+from .._numerics._simulate import register_dataset_converter
+from .._physics._attitude import quat_from_dcm
+from .._physics._satellite import boom_geometry
+
+ENGINE = "h5netcdf"
+
+# name: (dims after time, units, long_name)
+_VARIABLES = {
+    "quaternion": (
+        ("quaternion_component",),
+        "1",
+        "attitude quaternion (scalar first), orbital frame to body frame",
+    ),
+    "dcm": (
+        ("body_axis", "orbital_axis"),
+        "1",
+        "direction-cosine matrix C[i, j] = x_i . z_j (body axis i, orbital axis j)",
+    ),
+    "pitch": ((), "rad", "pitch angle from the nominal orientation (about the orbit normal)"),
+    "yaw": ((), "rad", "yaw angle from the nominal orientation"),
+    "roll": ((), "rad", "roll angle from the nominal orientation"),
+    "omega": (("body_axis",), "rad/s", "inertial angular velocity of the hub, body axes"),
+    "modal_q": (("modal",), "m", "modal coordinates of boom bending"),
+    "modal_qdot": (("modal",), "m/s", "modal velocities of boom bending"),
+    "tip_position": (
+        ("boom", "body_axis"),
+        "m",
+        "boom tip position, body axes, relative to the hub's centre of mass",
+    ),
+    "tip_deflection": (
+        ("boom", "body_axis"),
+        "m",
+        "boom tip displacement from the undeformed tip, body axes",
+    ),
+    "jacobi": ((), "J", "Jacobi integral (energy in the orbiting frame); NaN if not defined"),
+    "true_anomaly": ((), "rad", "true anomaly of the orbit"),
+}
+
+
+def _version() -> str:
+    from .._version import __version__
+
+    return __version__
+
+
+def trajectory_to_dataset(traj) -> xr.Dataset:
+    """A ``Trajectory`` as an ``xarray.Dataset`` (layout in the module docstring).
+
+    **Arguments:**
+
+    - `traj`: a ``flexsat.Trajectory``. If it carries no configuration text (``simulate`` called
+      without ``config_toml``), one is rebuilt from its models, with the run's duration and
+      number of saves.
+
+    **Returns:** the dataset, every variable with `units` and `long_name` attributes.
+    """
+    n = int(traj.satellite.n_modes)
+    time = np.asarray(traj.time, dtype=float)
+    data_vars = {}
+    for name, (dims, units, long_name) in _VARIABLES.items():
+        data_vars[name] = (
+            ("time", *dims),
+            np.asarray(getattr(traj, name), dtype=float),
+            {"units": units, "long_name": long_name},
+        )
+    roots, axes, inplane = (np.asarray(a, dtype=float) for a in boom_geometry(traj.satellite.booms))
+    for name, value, units, long_name in (
+        ("boom_root", roots, "m", "boom root, body axes, relative to the hub's centre of mass"),
+        ("boom_axis", axes, "1", "unit vector along the undeformed boom, body axes"),
+        ("boom_inplane", inplane, "1", "unit in-plane bending direction of the boom, body axes"),
+    ):
+        data_vars[name] = (("boom", "body_axis"), value, {"units": units, "long_name": long_name})
+    coords = {
+        "time": (
+            "time",
+            time,
+            {"units": "s", "long_name": "time since the start of the run", "axis": "T"},
+        ),
+        "quaternion_component": ("quaternion_component", ["q0", "q1", "q2", "q3"]),
+        "body_axis": ("body_axis", ["x1", "x2", "x3"]),
+        "orbital_axis": ("orbital_axis", ["z1", "z2", "z3"]),
+        "boom": ("boom", np.array([1, 2])),
+        "modal_boom": ("modal", np.repeat([1, 2], 2 * n)),
+        "modal_plane": ("modal", np.tile(np.repeat(["in-plane", "out-of-plane"], n), 2)),
+        "modal_index": ("modal", np.tile(np.arange(1, n + 1), 4)),
+    }
+    config_toml = traj.config_toml
+    if not config_toml:
+        from ._config import config_from_models
+
+        cfg = config_from_models(
+            traj.satellite,
+            traj.orbit,
+            traj.initial,
+            duration=float(time[-1]),
+            saves=len(time),
+            rtol=traj.rtol,
+            atol=traj.atol,
+            solver=traj.solver,
+            max_steps=traj.max_steps,
+        )
+        config_toml = cfg.to_toml()
+    data_vars.update(_aux_variables(traj, config_toml))
+    if "thermal_curvature" in data_vars:
+        coords["bending_plane"] = ("bending_plane", ["in-plane", "out-of-plane"])
+    data_vars.update(_inertial_variables(traj))
+    coords["eci_axis"] = ("eci_axis", ["X", "Y", "Z"])
+    epoch = _epoch_of(config_toml)
+    if epoch is not None:
+        stamp = epoch.strftime("%Y-%m-%dT%H:%M:%SZ") if not epoch.microsecond else epoch.isoformat()
+        base = np.datetime64(epoch.replace(tzinfo=None), "ns")
+        coords["time_utc"] = (
+            "time",
+            base + np.round(time * 1e9).astype("timedelta64[ns]"),
+            {"standard_name": "time", "long_name": f"UTC time (epoch {stamp} + time)"},
+        )
+    _label_coordinates(coords)
+    attrs = {
+        "Conventions": "CF-1.10",
+        "title": "flexsat simulation results",
+        "config_toml": config_toml,
+        "flexsat_version": _version(),
+        "orientation": traj.initial.orientation,
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "num_steps": int(traj.num_steps),
+        "orbital_period_s": float(traj.orbit.period),
+        "n_modes": n,
+        "inertial_frame": INERTIAL_FRAME,
+    }
+    if epoch is not None:
+        attrs["epoch"] = stamp
+    ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)
+    if epoch is not None:
+        ds["time_utc"].encoding.update({"units": f"seconds since {stamp}", "dtype": "float64"})
+    return ds
+
+
+INERTIAL_FRAME = (
+    "Earth-centred inertial (ECI) axes X, Y, Z of the orbit elements: the orbit's perifocal "
+    "frame rotated by R3(-raan) R1(-inclination) R3(-arg_perigee) ([orbit] inclination, raan, "
+    "arg_perigee); Z is the pole of the reference plane, X the direction the ascending node's "
+    "longitude (raan) is measured from. With the default elements (all 0) it is the perifocal "
+    "frame: X to perigee, Z along the orbit normal"
+)
+
+
+def _inertial_variables(traj) -> dict:
+    """The centre of mass's inertial position and velocity (the Keplerian orbit at the saved true
+    anomalies, ``Orbit.frame``) and the body's attitude relative to the inertial frame."""
+    import jax
+
+    nu = np.asarray(traj.true_anomaly, dtype=float)
+    r, v, z = (np.asarray(a, dtype=float) for a in jax.vmap(traj.orbit.frame)(nu))
+    # v_body = C v_orbital and v_orbital = z^T v_eci, so C_eci = C z^T (body axes i, ECI axes J).
+    c_eci = np.einsum("tij,tJj->tiJ", np.asarray(traj.dcm, dtype=float), z)
+    quat = np.stack([quat_from_dcm(c) for c in c_eci])
+    # The same rotation as q and -q: keep the sign continuous along the run.
+    flips = np.cumprod(np.where(np.sum(quat[1:] * quat[:-1], axis=1) < 0, -1.0, 1.0))
+    quat[1:] *= flips[:, None]
+    return {
+        "position_eci": (
+            ("time", "eci_axis"),
+            r,
+            {
+                "units": "m",
+                "long_name": "position of the centre of mass, ECI axes (Keplerian orbit)",
+            },
+        ),
+        "velocity_eci": (
+            ("time", "eci_axis"),
+            v,
+            {
+                "units": "m/s",
+                "long_name": "inertial velocity of the centre of mass, ECI axes",
+            },
+        ),
+        "quaternion_eci": (
+            ("time", "quaternion_component"),
+            quat,
+            {
+                "units": "1",
+                "long_name": "attitude quaternion (scalar first), ECI frame to body frame: "
+                "C_eci = C(q), v_body = C_eci v_eci",
+            },
+        ),
+    }
+
+
+def _epoch_of(config_toml: str):
+    """The ``[orbit] epoch`` of a configuration text (an aware UTC datetime), or None."""
+    import tomllib
+
+    from ._config import parse_epoch
+
+    try:
+        text = tomllib.loads(config_toml).get("orbit", {}).get("epoch")
+    except tomllib.TOMLDecodeError:
+        return None
+    return None if text is None else parse_epoch(text)
+
+
+_COORDINATE_NAMES = {
+    "quaternion_component": "quaternion component (q0 scalar)",
+    "body_axis": "body axis",
+    "orbital_axis": "orbital-frame axis (z1 along track, z2 orbit normal, z3 radial)",
+    "eci_axis": "inertial (ECI) axis",
+    "boom": "boom number",
+    "modal_boom": "boom of the modal coordinate",
+    "modal_plane": "bending plane of the modal coordinate",
+    "modal_index": "mode number within its boom and plane",
+    "bending_plane": "bending plane",
+}
+
+
+def _label_coordinates(coords: dict) -> None:
+    """CF attributes of the label coordinates: a long_name each, units "1" on the numeric ones
+    (text labels have no units)."""
+    for name, long_name in _COORDINATE_NAMES.items():
+        if name not in coords:
+            continue
+        dim, values = coords[name][:2]
+        attrs = {"long_name": long_name}
+        if np.asarray(values).dtype.kind in "iuf":
+            attrs["units"] = "1"
+        coords[name] = (dim, values, attrs)
+
+
+def _aux_variables(traj, config_toml: str) -> dict:
+    """Named variables for the loads' auxiliary states, when the configuration's model tables say
+    which load owns which columns of ``traj.aux`` (only ``[thermal]`` has named states so far)."""
+    aux = np.asarray(traj.aux, dtype=float)
+    if aux.ndim != 2 or aux.shape[1] == 0 or "[thermal]" not in config_toml:
+        return {}
+    import tomllib
+
+    from .._physics._thermal import ThermalBending
+    from ._config import parse_config
+
+    try:
+        loads = parse_config(tomllib.loads(config_toml)).loads
+    except ValueError:
+        return {}
+    if sum(int(load.n_aux) for load in loads) != aux.shape[1]:
+        return {}  # the run's loads are not those of its configuration
+    out, start = {}, 0
+    for load in loads:
+        m = int(load.n_aux)
+        if isinstance(load, ThermalBending):
+            out["thermal_curvature"] = (
+                ("time", "boom", "bending_plane"),
+                aux[:, start : start + m].reshape(-1, 2, 2),
+                {"units": "1/m", "long_name": "thermal curvature of the booms (solar heating)"},
+            )
+        start += m
+    return out
+
+
+def save_results(ds: xr.Dataset, path: str | Path) -> None:
+    """Write a results dataset to a netCDF-4 file (h5netcdf engine), atomically: a kill at any
+    instant leaves the old file or the complete new one (``flexsat._interface._files.atomic_output``)."""
+    with atomic_output(path) as tmp:
+        ds.to_netcdf(tmp, engine=ENGINE)
+
+
+def load_results(path: str | Path) -> xr.Dataset:
+    """Read a results file written by ``save_results`` (fully loaded; the file is closed).
+
+    **Raises:** ``FileNotFoundError`` if there is no such file; ``ValueError`` if it is not a
+    flexsat results file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"results file not found: {path}")
+    try:
+        with xr.open_dataset(path, engine=ENGINE) as ds:
+            ds = ds.load()
+    except OSError as err:
+        raise ValueError(f"{path}: not a readable netCDF-4 file ({err})") from None
+    missing = [v for v in ("pitch", "yaw", "roll", "tip_deflection") if v not in ds]
+    if missing:
+        raise ValueError(f"{path}: not a flexsat results file (no {', '.join(missing)})")
+    return ds
+
+
+register_dataset_converter(trajectory_to_dataset)
+
+
+def run_labels(paths) -> list[str]:
+    """Labels of results files for a comparison: their names without the suffix (``a.nc`` ->
+    ``a``), or the paths as given where two names would be the same."""
+    stems = [Path(p).stem for p in paths]
+    if len(set(stems)) == len(stems):
+        return stems
+    return [str(p) for p in paths]
+
+
+# The JSON documents flexsat writes: their schema names (docs/outputs.md describes each).
+JSON_SCHEMAS = {
+    "modes": "flexsat-modes-1",
+    "sensitivity": "flexsat-sensitivity-1",
+    "fit": "flexsat-fit-1",
+    "design": "flexsat-design-1",
+    "stability": "flexsat-stability-1",
+    "report": "flexsat-report-1",
+}
+
+
+def json_document(kind: str, data: dict) -> dict:
+    """A result's ``as_dict()`` with the header every flexsat JSON document opens with:
+    `schema` (``"flexsat-KIND-1"``, ``JSON_SCHEMAS``), `flexsat_version`, then the data, whose
+    `units` table ({key: unit}) is required (``"1"``: dimensionless).
+
+    **Raises:** ``ValueError`` for an unknown kind; ``KeyError`` if `data` has no `units`.
+    """
+    if kind not in JSON_SCHEMAS:
+        raise ValueError(f"json kind {kind!r}: must be one of {', '.join(JSON_SCHEMAS)}")
+    if "units" not in data:
+        raise KeyError(f"{kind}: a JSON document needs its 'units' table")
+    return {"schema": JSON_SCHEMAS[kind], "flexsat_version": _version(), **data}
+
+
+def dumps_json(kind: str, data: dict, indent: int | None = None) -> str:
+    """``json_document(kind, data)`` as JSON text (NaN and infinities become null)."""
+    return json.dumps(_finite_or_none(json_document(kind, data)), indent=indent)
+
+
+def _finite_or_none(x):
+    if isinstance(x, dict):
+        return {k: _finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite_or_none(v) for v in x]
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    return x
+
+
+def write_json(
+    data: dict, path: str | Path, indent: int | None = 2, kind: str | None = None
+) -> Path:
+    """Write a JSON document (a result's ``as_dict()``) with a final newline, atomically; with
+    `kind`, under the common header of ``json_document``."""
+    text = dumps_json(kind, data, indent) if kind else json.dumps(data, indent=indent)
+    return write_text(path, text + "\n")
+
+
+def save_stability_map(result, path: str | Path) -> Path:
+    """Write a ``StabilityMap``: JSON for ``.json``, else NetCDF-4 (atomically, both)."""
+    path = Path(path)
+    if path.suffix == ".json":
+        write_json(result.as_dict(), path, indent=None, kind="stability")
+    else:
+        with atomic_output(path) as tmp:
+            result.to_xarray().to_netcdf(tmp, engine=ENGINE)
+    return path
+
+
+# --- linear models -----------------------------------------------------------------------------
+
+LINEAR_MODEL_SUFFIXES = (".npz", ".mat", ".json")
+_TEXT_FIELDS = ("schema", "flexsat_version", "orientation", "config_toml")
+
+
+def linear_model_format(path: str | Path) -> str:
+    """The format of a linear-model file from its suffix: ``.npz``, ``.mat`` or ``.json``.
+
+    **Raises:** ``ValueError`` for another suffix; ``ImportError`` for ``.mat`` without scipy.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix not in LINEAR_MODEL_SUFFIXES:
+        raise ValueError(
+            f"{path}: unknown linear-model format {suffix or '(no suffix)'!r}: "
+            "the file name must end in .npz, .mat or .json"
+        )
+    if suffix == ".mat":
+        try:
+            import scipy.io  # noqa: F401
+        except ImportError:
+            raise ImportError(
+                f"{path}: writing MATLAB .mat files needs scipy: pip install scipy "
+                "(or write .npz or .json)"
+            ) from None
+    return suffix
+
+
+def _complex_json(a: np.ndarray):
+    if np.iscomplexobj(a):
+        return {"real": a.real.tolist(), "imag": a.imag.tolist()}
+    return a.tolist()
+
+
+def linear_model_dict(model: LinearModel) -> dict:
+    """The JSON document of a linear model: every array as nested lists (complex arrays as
+    ``{"real": ..., "imag": ...}``), `units` a dict of array name to unit, the names as lists."""
+    doc = {name: getattr(model, name) for name in _TEXT_FIELDS}
+    doc["stable"] = bool(model.stable)
+    doc.update({name: list(getattr(model, name)) for name in NAMES})
+    doc["units"] = dict(UNITS)
+    doc.update({name: _complex_json(a) for name, a in model.arrays().items()})
+    return doc
+
+
+def save_linear_model(model: LinearModel, path: str | Path) -> Path:
+    """Write a ``LinearModel`` atomically, in the format of `path`'s suffix.
+
+    ``.npz``: one array per field, the names as string arrays, `units` a (k, 2) string array of
+    (array name, unit), the text fields as 0-d strings. ``.mat``: the same variables, names as
+    cell arrays, `units` a struct (field = array name). ``.json``: ``linear_model_dict``.
+
+    **Raises:** as ``linear_model_format``.
+    """
+    path = Path(path)
+    suffix = linear_model_format(path)
+    if suffix == ".json":
+        return write_text(path, json.dumps(linear_model_dict(model)) + "\n")
+    data: dict = dict(model.arrays())
+    data.update({name: np.asarray(getattr(model, name)) for name in _TEXT_FIELDS})
+    data["stable"] = np.asarray(bool(model.stable))
+    buf = io_module.BytesIO()
+    if suffix == ".npz":
+        data.update({name: np.asarray(getattr(model, name), dtype=str) for name in NAMES})
+        data["units"] = np.array(list(UNITS.items()), dtype=str)
+        np.savez(buf, **data)
+    else:
+        import scipy.io
+
+        data.update({name: np.asarray(getattr(model, name), dtype=object) for name in NAMES})
+        data["units"] = dict(UNITS)
+        data["stable"] = np.asarray(int(model.stable))
+        scipy.io.savemat(buf, data, do_compression=True, oned_as="column")
+    return write_bytes(path, buf.getvalue())
+
+
+def _from_json_array(v):
+    if isinstance(v, dict):
+        return np.asarray(v["real"]) + 1j * np.asarray(v["imag"])
+    return np.asarray(v, dtype=float)
+
+
+def load_linear_model(path: str | Path) -> LinearModel:
+    """Read a linear model written by ``save_linear_model`` (any of the three formats).
+
+    **Raises:** ``ValueError`` for an unknown suffix or a file of another schema.
+    """
+    path = Path(path)
+    suffix = linear_model_format(path)
+    if suffix == ".json":
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        arrays = {name: _from_json_array(doc[name]) for name in ARRAYS}
+        text = {name: doc[name] for name in _TEXT_FIELDS}
+        names = {name: tuple(doc[name]) for name in NAMES}
+        stable = bool(doc["stable"])
+    elif suffix == ".npz":
+        with np.load(path, allow_pickle=False) as f:
+            arrays = {name: f[name] for name in ARRAYS}
+            text = {name: str(f[name]) for name in _TEXT_FIELDS}
+            names = {name: tuple(str(x) for x in f[name]) for name in NAMES}
+            stable = bool(f["stable"])
+    else:
+        import scipy.io
+
+        f = scipy.io.loadmat(path, simplify_cells=True)
+        arrays = {name: np.asarray(f[name]) for name in ARRAYS}
+        # MATLAB has no 1-d arrays: the vectors come back as they were saved, columns flattened
+        arrays = {
+            name: a.reshape(-1) if a.ndim == 2 and 1 in a.shape and name not in _MATRICES else a
+            for name, a in arrays.items()
+        }
+        text = {name: str(f[name]) if np.size(f[name]) else "" for name in _TEXT_FIELDS}
+        names = {name: tuple(str(x) for x in np.atleast_1d(f[name])) for name in NAMES}
+        stable = bool(f["stable"])
+    if text["schema"] != SCHEMA:
+        raise ValueError(f"{path}: schema {text['schema']!r} is not {SCHEMA!r}")
+    # an empty B_control (no [control] commands) loses its shape in some formats
+    n_x, n_c = arrays["A"].shape[0], len(names["u_names"]) - 3
+    arrays["B_control"] = np.asarray(arrays["B_control"], float).reshape(n_x, n_c)
+    arrays["orbital_rate_rad_s"] = float(arrays["orbital_rate_rad_s"])
+    arrays["max_real_part_rad_s"] = float(arrays["max_real_part_rad_s"])
+    return LinearModel(**arrays, **names, **text, stable=stable)
+
+
+# The two-dimensional arrays (kept as they are when a .mat file is read back).
+_MATRICES = (
+    "M D D_structural G D_control K K_control A A_open B B_torque B_control F_control C "
+    "eigenvectors"
+).split()
+
+register_linear_model_writer(save_linear_model)
+
+
+__all__ = [
+    "JSON_SCHEMAS",
+    "dumps_json",
+    "json_document",
+    "load_linear_model",
+    "linear_model_format",
+    "linear_model_dict",
+    "save_linear_model",
+    "load_results",
+    "run_labels",
+    "save_results",
+    "save_stability_map",
+    "trajectory_to_dataset",
+    "write_json",
+]
