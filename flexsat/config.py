@@ -12,4 +12,12 @@ from ._interface._config import config_from_models as config_from_models
 from ._interface._config import load_config as load_config
 from ._interface._config import parse_config as parse_config
 
-__all__ = ["DEFAULT_TOML", "DESIGN_TOML_EXAMPLE", "parse_epoch", "Config", "config_from_models", "load_config", "parse_config"]
+__all__ = [
+    "DEFAULT_TOML",
+    "DESIGN_TOML_EXAMPLE",
+    "parse_epoch",
+    "Config",
+    "config_from_models",
+    "load_config",
+    "parse_config",
+]

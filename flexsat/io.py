@@ -5,6 +5,7 @@ The implementation is ``flexsat._interface._io``; importing it registers the res
 
 from __future__ import annotations
 
+from ._interface._io import ENGINE as ENGINE
 from ._interface._io import JSON_SCHEMAS as JSON_SCHEMAS
 from ._interface._io import dumps_json as dumps_json
 from ._interface._io import json_document as json_document
@@ -19,4 +20,19 @@ from ._interface._io import save_stability_map as save_stability_map
 from ._interface._io import trajectory_to_dataset as trajectory_to_dataset
 from ._interface._io import write_json as write_json
 
-__all__ = ["JSON_SCHEMAS", "dumps_json", "json_document", "load_linear_model", "linear_model_format", "linear_model_dict", "save_linear_model", "load_results", "run_labels", "save_results", "save_stability_map", "trajectory_to_dataset", "write_json"]
+__all__ = [
+    "ENGINE",
+    "JSON_SCHEMAS",
+    "dumps_json",
+    "json_document",
+    "load_linear_model",
+    "linear_model_format",
+    "linear_model_dict",
+    "save_linear_model",
+    "load_results",
+    "run_labels",
+    "save_results",
+    "save_stability_map",
+    "trajectory_to_dataset",
+    "write_json",
+]

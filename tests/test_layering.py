@@ -134,3 +134,20 @@ def test_public_names_are_a_superset_of_the_released_ones():
     released = json.loads((Path(__file__).parent / "data" / "public_names.json").read_text())
     assert sorted(set(released) - set(dir(flexsat))) == []
     assert flexsat.__version__ == flexsat._version.__version__
+
+
+def test_thin_public_modules_re_export_their_implementation():
+    """``flexsat.config``, ``io`` and ``plots`` are the public faces of ``flexsat._interface``'s
+    modules: each gives exactly its implementation's ``__all__``, the same objects."""
+    import importlib
+
+    for public in ("config", "io", "plots"):
+        face = importlib.import_module(f"flexsat.{public}")
+        impl = importlib.import_module(f"flexsat._interface._{public}")
+        assert sorted(face.__all__) == sorted(impl.__all__), public
+        for name in impl.__all__:
+            assert getattr(face, name) is getattr(impl, name), f"flexsat.{public}.{name}"
+    from flexsat import cli
+    from flexsat._interface import _cli
+
+    assert cli.main is _cli.main

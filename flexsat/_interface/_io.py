@@ -544,6 +544,7 @@ register_linear_model_writer(save_linear_model)
 
 
 __all__ = [
+    "ENGINE",
     "JSON_SCHEMAS",
     "dumps_json",
     "json_document",

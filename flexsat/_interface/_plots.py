@@ -518,6 +518,10 @@ def plot_sensitivity(rows, output: str, path: str | Path) -> Path:
 
 __all__ = [
     "common_time_grid",
+    "design_convergence_figure",
+    "fit_figure",
+    "runs_figure",
+    "trajectory_figure",
     "plot_design_convergence",
     "plot_fit",
     "plot_librations",
