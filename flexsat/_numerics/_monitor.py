@@ -7,7 +7,7 @@ host, a ``HostMonitor``,
 - projects the run's step count from its recent rate of steps per true anomaly (on an elliptic
   orbit steps crowd where the orbit turns fastest) and what is left of the run, and stops it
   early when it cannot finish within ``max_steps`` (``BudgetError``);
-- updates a tqdm bar when one is wanted.
+- reports the share of the run done (``_progress.Reporter``, in percent) when progress is wanted.
 
 Python's signal handlers run between segments too, so a Ctrl-C or SIGTERM stops the run within
 one segment (tens of milliseconds) with the handler's exception (``KeyboardInterrupt``). The
@@ -38,7 +38,7 @@ class HostMonitor:
     - `duration_s`: the run's length; `max_steps`: its step budget.
     - `anomaly_fraction`: maps the fraction of the run's time done to the fraction of its
       true-anomaly sweep done (the identity on a circular orbit).
-    - `bar`: a tqdm bar (total 100) to update, or None.
+    - `report`: a percent ``Reporter`` (``_progress``) to update, or None.
     """
 
     def __init__(
@@ -46,12 +46,12 @@ class HostMonitor:
         duration_s: float,
         max_steps: int,
         anomaly_fraction: Callable[[float], float] | None = None,
-        bar=None,
+        report=None,
     ):
         self.duration_s = float(duration_s)
         self.max_steps = int(max_steps)
         self.anomaly_fraction = anomaly_fraction or (lambda p: p)
-        self.bar = bar
+        self.report = report
         self._history: list[tuple[int, float]] = []
         self.calls = 0
 
@@ -59,17 +59,16 @@ class HostMonitor:
         """Called after each segment (`progress`: the share of the run's time done, `steps`:
         the steps taken); raises ``BudgetError`` to end the run."""
         self.calls += 1
-        if self.bar is not None:
-            self.bar.n = round(100.0 * progress, 2)
-            self.bar.refresh()
+        if self.report is not None:
+            self.report.update(100.0 * progress)
         self._check_budget(progress, steps)
 
     def __enter__(self) -> HostMonitor:
         return self
 
     def __exit__(self, *exc) -> None:
-        if self.bar is not None:
-            self.bar.close()
+        if self.report is not None:
+            self.report.close()
 
     def _check_budget(self, progress: float, steps: int) -> None:
         done = self.anomaly_fraction(progress)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import sys
 import time
 import warnings
 
@@ -42,6 +41,7 @@ from .._physics._orbit import Orbit
 from .._physics._satellite import Satellite
 from ._exponential import linear_part
 from ._monitor import BudgetError, HostMonitor
+from ._progress import reporter
 from ._settings import EXPONENTIAL_SOLVERS, SolverSettings, resolve_settings, run_length_s
 
 
@@ -317,20 +317,19 @@ def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host
     counts = np.zeros(3, np.int64)
     t, done = jnp.asarray(0.0, float), 0  # not weakly typed: the next segments get the same
     result = diffrax.RESULTS.max_steps_reached
-    bar, start = host.bar, time.perf_counter()
-    if bar is not None:
-        bar.set_description_str("compiling")
+    report, start = host.report, time.perf_counter()
+    if report is not None:
+        report.stage("compiling")
     for k, size in enumerate(_segment_sizes(budget, fixed)):
         seg_ys, t, y, state, result, seg_counts = _segment(
             params, linear, minors0, ts_dev, settings, t, y, state, size
         )
         t_reached = float(t)
-        if bar is not None and k == 0:
-            bar.set_description_str("")
-            bar.write(
-                f"flexsat: compiled (or loaded) and started the integration in "
-                f"{time.perf_counter() - start:.1f} s",
-                file=sys.stderr,
+        if report is not None and k == 0:
+            report.stage(None)
+            report.note(
+                "compiled (or loaded) and started the integration in "
+                f"{time.perf_counter() - start:.1f} s"
             )
         counts += np.asarray(seg_counts)
         reached = int(np.searchsorted(ts, t_reached, side="right"))
@@ -599,7 +598,8 @@ def simulate(
     - `saves`: number of equally spaced output times (>= 2), including 0 and the end.
     - `settings` (and `rtol`, `atol`, `solver`, `max_steps` overriding it), `torque_law`,
       `loads`: see ``solve``.
-    - `progress`: show a progress bar.
+    - `progress`: ``True`` for progress on stderr (a bar on a terminal, else a line every
+      tenth of the run), or a callable taking each line (``_progress``).
 
     **Returns:** a ``Trajectory``.
 
@@ -621,14 +621,8 @@ def simulate(
     _check_start(coeffs, ic)
     _check_budget(coeffs, settings, duration_s)
     _warn_if_unstable(coeffs, orbit, ic, torque_law)
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(
-            total=100, unit="%", bar_format="{percentage:.1f}%|{bar}| [{elapsed}<{remaining}]"
-        )
-    host = HostMonitor(duration_s, settings.max_steps, _anomaly_fraction(orbit, duration_s), bar)
+    report = reporter(progress, "simulate", percent=True)
+    host = HostMonitor(duration_s, settings.max_steps, _anomaly_fraction(orbit, duration_s), report)
     with _budget_as_integration_error(), host:
         ys, result, counts = _integrate_in_segments(
             sat, orbit, ic, ts, settings, torque_law, tuple(loads), host

@@ -53,7 +53,7 @@ from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
 from .._physics._observables import OBSERVABLES, observables
 from ._optim import init_state, optimizer_by_name, optimizer_step
-from ._progress import reporter
+from .._numerics._progress import reporter
 
 _ANGLES = ("pitch", "yaw", "roll")
 

@@ -47,7 +47,7 @@ from .._physics._coefficients import coefficients
 from .._physics._dynamics import NoTorque, Params, vector_field
 from .._physics._observables import pointing_angles
 from .._physics._orbit import circular_orbit
-from ._progress import reporter
+from .._numerics._progress import reporter
 
 OUTPUTS = ("frequencies", "tip_deflection", "rms_pointing")
 

@@ -59,7 +59,7 @@ from .._physics._dynamics import SumTorque, torque_law_or_none
 from .._physics._initial import InitialConditions
 from .._physics._orbit import Orbit, circular_orbit
 from .._physics._satellite import Satellite
-from ._progress import reporter
+from .._numerics._progress import reporter
 
 CONTROL_PARAMETERS = {"control.rate_gain": RateDamping, "control.wheel_momentum": BiasWheel}
 INERTIA_RATIOS = ("k1", "k3")
