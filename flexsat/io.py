@@ -6,6 +6,7 @@ The implementation is ``flexsat._interface._io``; importing it registers the res
 from __future__ import annotations
 
 from ._interface._io import ENGINE as ENGINE
+from ._interface._io import stability_map_to_dataset as stability_map_to_dataset
 from ._interface._io import JSON_SCHEMAS as JSON_SCHEMAS
 from ._interface._io import dumps_json as dumps_json
 from ._interface._io import json_document as json_document
@@ -22,6 +23,7 @@ from ._interface._io import write_json as write_json
 
 __all__ = [
     "ENGINE",
+    "stability_map_to_dataset",
     "JSON_SCHEMAS",
     "dumps_json",
     "json_document",

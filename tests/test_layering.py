@@ -151,3 +151,20 @@ def test_thin_public_modules_re_export_their_implementation():
     from flexsat._interface import _cli
 
     assert cli.main is _cli.main
+
+
+def test_every_result_layout_is_the_interface_s():
+    """The xarray layouts and file writers of the result types are ``flexsat._interface._io``'s,
+    found through one registry (``_numerics/_exports.py``), not built in the lower layers."""
+    import pytest
+
+    from flexsat._interface import _io
+    from flexsat._numerics import _exports
+
+    assert _exports.exported("trajectory.to_xarray") is _io.trajectory_to_dataset
+    assert _exports.exported("stability_map.to_xarray") is _io.stability_map_to_dataset
+    assert _exports.exported("linear_model.save") is _io.save_linear_model
+    with pytest.raises(RuntimeError, match="import flexsat.io"):
+        _exports.exported("no such layout")
+    lower = [p for p in PACKAGE.rglob("*.py") if p.parts[-2] in ("_physics", "_numerics", "_studies")]
+    assert not [p.name for p in lower if "import xarray" in p.read_text(encoding="utf-8")]

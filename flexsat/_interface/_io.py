@@ -45,18 +45,18 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ._files import atomic_output, write_bytes, write_text
+from .._numerics._exports import register
 from .._numerics._linear_model import (
     ARRAYS,
     NAMES,
     SCHEMA,
     UNITS,
     LinearModel,
-    register_linear_model_writer,
 )
-from .._numerics._simulate import register_dataset_converter
 from .._physics._attitude import quat_from_dcm
 from .._physics._satellite import boom_geometry
+from .._studies._stability import STATUS_NAMES, parameter_units
+from ._files import atomic_output, write_bytes, write_text
 
 ENGINE = "h5netcdf"
 
@@ -338,7 +338,7 @@ def load_results(path: str | Path) -> xr.Dataset:
     return ds
 
 
-register_dataset_converter(trajectory_to_dataset)
+register("trajectory.to_xarray", trajectory_to_dataset)
 
 
 def run_labels(paths) -> list[str]:
@@ -397,6 +397,38 @@ def write_json(
     `kind`, under the common header of ``json_document``."""
     text = dumps_json(kind, data, indent) if kind else json.dumps(data, indent=indent)
     return write_text(path, text + "\n")
+
+
+def stability_map_to_dataset(result) -> xr.Dataset:
+    """A ``StabilityMap`` as an ``xarray.Dataset``: one dimension per parameter (coordinates with
+    units), `max_real_part` (rad/s), `min_damping`, `stable` and `status` (CF flags)."""
+    dims = tuple(result.names)
+    coords = {
+        name: (name, np.asarray(v), {"units": parameter_units(name), "long_name": name})
+        for name, v in zip(result.names, result.values)
+    }
+    flags = {
+        "flag_values": np.arange(len(STATUS_NAMES), dtype=np.int8),
+        "flag_meanings": " ".join(n.replace(" ", "_") for n in STATUS_NAMES),
+    }
+    ds = xr.Dataset(
+        {
+            "max_real_part": (dims, result.max_real_part, {"units": "rad/s"}),
+            "min_damping": (dims, result.min_damping, {"units": "1"}),
+            "stable": (dims, result.stable.astype(np.int8)),
+            "status": (dims, result.status.astype(np.int8), flags),
+        },
+        coords=coords,
+        attrs={
+            "orbital_rate_rad_s": result.orbital_rate,
+            "tol": result.tol,
+            "orientation": result.orientation,
+        },
+    )
+    return ds
+
+
+register("stability_map.to_xarray", stability_map_to_dataset)
 
 
 def save_stability_map(result, path: str | Path) -> Path:
@@ -540,11 +572,12 @@ _MATRICES = (
     "eigenvectors"
 ).split()
 
-register_linear_model_writer(save_linear_model)
+register("linear_model.save", save_linear_model)
 
 
 __all__ = [
     "ENGINE",
+    "stability_map_to_dataset",
     "JSON_SCHEMAS",
     "dumps_json",
     "json_document",

@@ -63,6 +63,7 @@ from .._physics._orbit import Orbit, circular_orbit
 from .._physics._satellite import Booms, Satellite
 from .._physics._spring_modes import spring_mode_functions
 from .._version import __version__
+from ._exports import exported
 from ._linear import equilibrium
 
 SCHEMA = "flexsat-linear-model-1"
@@ -190,9 +191,7 @@ class LinearModel:
     def save(self, path):
         """Write the model to `path`: ``.npz``, ``.mat`` (needs scipy) or ``.json`` by suffix,
         atomically (``flexsat.io.save_linear_model``). **Returns:** the path."""
-        if not _WRITER:
-            raise RuntimeError("LinearModel.save needs flexsat.io (import flexsat first)")
-        return _WRITER[0](self, path)
+        return exported("linear_model.save")(self, path)
 
     def _save_as(self, path, suffix):
         from pathlib import Path
@@ -240,15 +239,6 @@ class LinearModel:
             outputs=list(self.y_names),
             states=list(self.x_names),
         )
-
-
-# ``flexsat.io`` registers its writer here when imported, so this layer never imports it.
-_WRITER: list = []
-
-
-def register_linear_model_writer(writer) -> None:
-    """Set the function ``LinearModel.save`` calls (``flexsat.io`` registers its own)."""
-    _WRITER[:] = [writer]
 
 
 def coordinate_names(n: int) -> tuple[tuple, tuple]:

@@ -40,6 +40,7 @@ from .._physics._observables import state_observables
 from .._physics._orbit import Orbit
 from .._physics._satellite import Satellite
 from ._exponential import linear_part
+from ._exports import exported
 from ._monitor import BudgetError, HostMonitor
 from ._progress import reporter
 from ._settings import EXPONENTIAL_SOLVERS, SolverSettings, resolve_settings, run_length_s
@@ -424,18 +425,7 @@ class Trajectory(eqx.Module):
 
     def to_xarray(self):
         """An ``xarray.Dataset`` with dimension ``time`` (see ``flexsat.io``)."""
-        return _DATASET_CONVERTER[0](self)
-
-
-# The results layout is the interface's (``flexsat.io.trajectory_to_dataset``): ``flexsat.io``
-# registers it here when it is imported (``import flexsat`` does), so that this layer never
-# imports the one above it.
-_DATASET_CONVERTER: list = []
-
-
-def register_dataset_converter(converter) -> None:
-    """Set the function ``Trajectory.to_xarray`` calls (``flexsat.io`` registers its own)."""
-    _DATASET_CONVERTER[:] = [converter]
+        return exported("trajectory.to_xarray")(self)
 
 
 def _failure_reason(result, coeffs, y_last, max_steps, solver="exprk4"):

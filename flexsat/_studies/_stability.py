@@ -59,6 +59,7 @@ from .._physics._dynamics import SumTorque, torque_law_or_none
 from .._physics._initial import InitialConditions
 from .._physics._orbit import Orbit, circular_orbit
 from .._physics._satellite import Satellite
+from .._numerics._exports import exported
 from .._numerics._progress import reporter
 
 CONTROL_PARAMETERS = {"control.rate_gain": RateDamping, "control.wheel_momentum": BiasWheel}
@@ -210,32 +211,8 @@ class StabilityMap:
         }
 
     def to_xarray(self):
-        import xarray as xr
-
-        dims = tuple(self.names)
-        coords = {
-            name: (name, np.asarray(v), {"units": parameter_units(name), "long_name": name})
-            for name, v in zip(self.names, self.values)
-        }
-        flags = {
-            "flag_values": np.arange(len(STATUS_NAMES), dtype=np.int8),
-            "flag_meanings": " ".join(n.replace(" ", "_") for n in STATUS_NAMES),
-        }
-        ds = xr.Dataset(
-            {
-                "max_real_part": (dims, self.max_real_part, {"units": "rad/s"}),
-                "min_damping": (dims, self.min_damping, {"units": "1"}),
-                "stable": (dims, self.stable.astype(np.int8)),
-                "status": (dims, self.status.astype(np.int8), flags),
-            },
-            coords=coords,
-            attrs={
-                "orbital_rate_rad_s": self.orbital_rate,
-                "tol": self.tol,
-                "orientation": self.orientation,
-            },
-        )
-        return ds
+        """An ``xarray.Dataset`` over the grid (``flexsat.io``'s layout)."""
+        return exported("stability_map.to_xarray")(self)
 
 
 def parameter_units(name: str) -> str:
