@@ -11,13 +11,4 @@ from ._interface._config import Config as Config
 from ._interface._config import config_from_models as config_from_models
 from ._interface._config import load_config as load_config
 from ._interface._config import parse_config as parse_config
-
-__all__ = [
-    "DEFAULT_TOML",
-    "DESIGN_TOML_EXAMPLE",
-    "parse_epoch",
-    "Config",
-    "config_from_models",
-    "load_config",
-    "parse_config",
-]
+from ._interface._config import __all__ as __all__

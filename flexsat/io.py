@@ -20,21 +20,4 @@ from ._interface._io import save_results as save_results
 from ._interface._io import save_stability_map as save_stability_map
 from ._interface._io import trajectory_to_dataset as trajectory_to_dataset
 from ._interface._io import write_json as write_json
-
-__all__ = [
-    "ENGINE",
-    "stability_map_to_dataset",
-    "JSON_SCHEMAS",
-    "dumps_json",
-    "json_document",
-    "load_linear_model",
-    "linear_model_format",
-    "linear_model_dict",
-    "save_linear_model",
-    "load_results",
-    "run_labels",
-    "save_results",
-    "save_stability_map",
-    "trajectory_to_dataset",
-    "write_json",
-]
+from ._interface._io import __all__ as __all__

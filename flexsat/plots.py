@@ -16,20 +16,4 @@ from ._interface._plots import plot_runs as plot_runs
 from ._interface._plots import plot_sensitivity as plot_sensitivity
 from ._interface._plots import plot_stability as plot_stability
 from ._interface._plots import plot_trajectory as plot_trajectory
-
-__all__ = [
-    "common_time_grid",
-    "design_convergence_figure",
-    "fit_figure",
-    "runs_figure",
-    "trajectory_figure",
-    "plot_design_convergence",
-    "plot_fit",
-    "plot_librations",
-    "plot_modes",
-    "plot_monte_carlo",
-    "plot_runs",
-    "plot_sensitivity",
-    "plot_stability",
-    "plot_trajectory",
-]
+from ._interface._plots import __all__ as __all__
