@@ -168,3 +168,22 @@ def test_every_result_layout_is_the_interface_s():
         _exports.exported("no such layout")
     lower = [p for p in PACKAGE.rglob("*.py") if p.parts[-2] in ("_physics", "_numerics", "_studies")]
     assert not [p.name for p in lower if "import xarray" in p.read_text(encoding="utf-8")]
+
+
+def test_type_checkers_see_every_public_name():
+    """``flexsat/__init__.py``'s ``if TYPE_CHECKING:`` block imports exactly the lazy names of
+    ``_PUBLIC`` from the same places, so type checkers and IDEs see what ``__getattr__`` gives."""
+    tree = ast.parse((PACKAGE / "__init__.py").read_text(encoding="utf-8"))
+    (block,) = [
+        n for n in tree.body if isinstance(n, ast.If) and getattr(n.test, "id", "") == "TYPE_CHECKING"
+    ]
+    seen = {}
+    for node in block.body:
+        assert isinstance(node, ast.ImportFrom) and node.level == 1, ast.dump(node)
+        for alias in node.names:
+            if node.module is None:  # from . import io as io: a module
+                seen[alias.asname] = (f".{alias.name}", None)
+            else:
+                seen[alias.asname] = (f".{node.module}", alias.name)
+    assert seen == flexsat._PUBLIC
+    assert sorted(flexsat.__all__) == sorted(["__version__", *flexsat._PUBLIC])
