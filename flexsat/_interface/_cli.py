@@ -29,6 +29,7 @@ from pathlib import Path
 
 from ._files import abandon, check_outputs
 from ._interrupts import Terminated
+from ._messages import error_line, show_warning, show_warnings
 
 EXIT_OK, EXIT_INTEGRATION, EXIT_USAGE = 0, 1, 2
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
@@ -236,15 +237,6 @@ def _add_montecarlo_parsers(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def _show_one_line(message, category, filename, lineno, file=None, line=None) -> None:
-    print(f"flexsat: warning: {str(message).splitlines()[0]}", file=sys.stderr)
-
-
-def _warn_lines(caught) -> None:
-    for w in caught:
-        print(f"flexsat: warning: {str(w.message).splitlines()[0]}", file=sys.stderr)
-
-
 def _simulate(args) -> int:
     import numpy as np
 
@@ -264,7 +256,7 @@ def _simulate(args) -> int:
         traj = simulate(
             cfg.satellite, cfg.orbit, cfg.initial, progress=progress, **cfg.simulate_kwargs()
         )
-    _warn_lines(caught)
+    show_warnings(caught)
     wall = time.perf_counter() - start
     ds = traj.to_xarray()
     io.save_results(ds, out)
@@ -304,7 +296,7 @@ def _modes(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = modes(cfg.satellite, cfg.orbit, cfg.orientation, torque_law=law)
-    _warn_lines(caught)
+    show_warnings(caught)
     if law is not None:
         print("closed loop: the [control] law is included", file=sys.stderr)
     if args.plot:
@@ -371,7 +363,7 @@ def _linearize(args) -> int:
             grid_points=args.grid,
             config_toml=cfg.to_toml(),
         )
-    _warn_lines(caught)
+    show_warnings(caught)
     out = _wrote(save_linear_model(model, args.out))
     n_x, n_u, n_y = model.n_states, model.B.shape[1], model.C.shape[0]
     controls = ", ".join(model.u_names[3:])
@@ -460,7 +452,7 @@ def _montecarlo(args) -> int:
     with warnings.catch_warnings():
         # The runner's warnings (chunks repaired, a faster solver) as one line each, at once.
         warnings.simplefilter("always")
-        warnings.showwarning = _show_one_line
+        warnings.showwarning = show_warning
         ds = monte_carlo(
             cfg,
             args.out,
@@ -549,7 +541,7 @@ def _fit_cmd(args) -> int:
             settings=cfg.settings.replace(max_steps=cfg.max_steps),
             progress=_progress(args),
         )
-    _warn_lines(caught)
+    show_warnings(caught)
     print(res.table())
     print(
         f"{'converged' if res.converged else 'NOT converged'}: {res.message}; "
@@ -745,11 +737,6 @@ def _stability_cmd(args) -> int:
 _COMMANDS["stability"] = _stability_cmd
 
 
-def _one_line(err: BaseException) -> str:
-    text = " ".join(str(err).split()) or type(err).__name__
-    return f"flexsat: error: {text}"
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (0 ok, 1 integration failed, 2 bad input)."""
     parser = _parser()
@@ -832,11 +819,11 @@ def _run_command(args) -> int:
             )
         return status
     except IntegrationError as err:
-        print(_one_line(err), file=sys.stderr)
+        print(error_line(err), file=sys.stderr)
         return EXIT_INTEGRATION
     except (ValueError, OSError) as err:
         # OSError covers FileNotFoundError and unwritable output paths.
-        print(_one_line(err), file=sys.stderr)
+        print(error_line(err), file=sys.stderr)
         return EXIT_USAGE
 
 
