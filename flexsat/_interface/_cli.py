@@ -577,24 +577,20 @@ def _design_cmd(args) -> int:
     plots = {} if args.no_plot else {"--plot": args.plot, "--libration-plot": args.libration_plot}
     check_outputs({"--out": args.out, **plots}, {"config": args.config})
     d = cfg.design
+    # The keys the table leaves out take design_problem's and design's own defaults.
     problem = design_problem(
         cfg.satellite,
         cfg.orbit,
         cfg.initial,
-        variables=d.get("variables", ["length", "tip_mass"]),
-        objective=d.get("objective", "rms_pointing"),
-        orbits=d.get("orbits", 1.0),
-        saves=d.get("saves", 101),
-        mass_budget=d.get("mass_budget"),
-        min_frequency_ratio=d.get("min_frequency_ratio"),
+        **_given(
+            d, "variables", "objective", "orbits", "saves", "mass_budget", "min_frequency_ratio"
+        ),
         settings=cfg.settings.replace(rtol=d.get("rtol"), atol=d.get("atol")),
     )
     res = design(
         problem,
         bounds={k: tuple(v) for k, v in d.get("bounds", {}).items()},
-        optimizer=d.get("optimizer", "lbfgs"),
-        inner_steps=d.get("inner_steps", 30),
-        outer_steps=d.get("outer_steps", 8),
+        **_given(d, "optimizer", "inner_steps", "outer_steps"),
         progress=_progress(args),
     )
     w = max(12, *(len(lab) for lab in res.labels))
@@ -622,6 +618,12 @@ def _design_cmd(args) -> int:
         _wrote(plot_librations(runs, args.libration_plot, "libration before and after the design"))
         print(f"plots        {args.plot}, {args.libration_plot}")
     return EXIT_OK
+
+
+def _given(table: dict, *keys: str) -> dict:
+    """The entries of `table` among `keys` (as keyword arguments: those absent keep their
+    function's default)."""
+    return {k: table[k] for k in keys if k in table}
 
 
 def _sensitivity_cmd(args) -> int:
