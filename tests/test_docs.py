@@ -96,7 +96,7 @@ def test_cli_reference_covers_the_parser():
     """Every command and option of the command line appears in the generated reference."""
     import argparse
 
-    from flexsat._interface._cli import _parser
+    from flexsat._interface._cli._parser import _parser
 
     page = docs_hooks.cli_reference()
     sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))

@@ -114,7 +114,8 @@ def test_layering_check_can_fail():
     assert _layer("flexsat.config") == FACE  # the thin public modules re-export the interface
     graph = _imports()
     assert "flexsat._physics._coefficients" in graph["flexsat._physics._dynamics"]
-    assert "flexsat._numerics._simulate" in graph["flexsat._interface._cli"]  # a lazy import is seen
+    # A lazy import is seen (the simulate command imports simulate inside its function).
+    assert "flexsat._numerics._simulate" in graph["flexsat._interface._cli._model_commands"]
 
 
 def test_physics_imports_only_the_numerical_stack():

@@ -259,20 +259,22 @@ def _fixed_width(prog):
 
 def cli_reference() -> str:
     """The command-line reference page (Markdown), from ``flexsat.cli``'s parser."""
-    from flexsat._interface import _cli as cli
+    from flexsat._interface._cli._exit_status import EPILOG
+    from flexsat._interface._cli._parser import _parser
 
-    parser = cli._parser()
+    parser = _parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     helps = {a.dest: a.help for a in sub._choices_actions}
     out = [
         "# Command-line reference",
         "",
-        "<!-- Generated at build time by tools/docs_hooks.py from flexsat/_interface/_cli.py; do not edit. -->",
+        "<!-- Generated at build time by tools/docs_hooks.py from "
+        "flexsat/_interface/_cli/_parser.py; do not edit. -->",
         "",
         f"`flexsat COMMAND ...`: {parser.description} `flexsat --version` prints the version; "
         "`flexsat COMMAND --help` prints a command's options.",
         "",
-        f"Exit status: {cli.EPILOG.removeprefix('exit status: ')}.",
+        f"Exit status: {EPILOG.removeprefix('exit status: ')}.",
         "",
         "| command | what it does |",
         "| --- | --- |",
