@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 
+from ..._numerics._progress import stderr_is_terminal  # no JAX: sys and time only
 from ._exit_status import EPILOG
 
 
@@ -196,4 +196,4 @@ def _progress(args, flag=None) -> bool:
     forced = os.environ.get("FLEXSAT_PROGRESS", "").strip().lower()
     if forced in ("0", "1"):
         return forced == "1" and not args.quiet
-    return sys.stderr.isatty() and not args.quiet
+    return stderr_is_terminal() and not args.quiet
