@@ -19,6 +19,8 @@ from ._default_toml import DESIGN_TOML_EXAMPLE as DESIGN_TOML_EXAMPLE
 from .._physics import _aero, _control, _thermal
 from .._physics._checks import toml_key
 from .._physics._dynamics import SumTorque
+from .._numerics._settings import TOML_INTEGERS, check_int
+from .._studies._sampling import is_number
 
 # Kind of each key: "number", "vector" (list of numbers), "number_or_vector", "int", "str",
 # "str_list" (list of strings), "bounds" (table of [lower, upper]), "bool", "matrix" (list of
@@ -144,10 +146,6 @@ _INT_MIN = {
 _DEFAULTS: dict[str, dict[str, Any]] = tomllib.loads(DEFAULT_TOML)
 
 
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
 def _finite(name: str, v, out):
     """`out` if every number in it is finite, else ValueError naming the field: TOML spells
     ``nan`` and ``inf`` literally, and no model value may be either (a NaN initial condition
@@ -182,15 +180,15 @@ def _normalise(name: str, kind: str, v):
 
 def _canonical(name: str, kind: str, v):
     if kind == "number":
-        if not _is_number(v):
+        if not is_number(v):
             raise ValueError(f"{name} = {v!r}: must be a number")
         return float(v)
     if kind == "vector" or (kind == "number_or_vector" and isinstance(v, list)):
-        if not isinstance(v, list) or not all(_is_number(x) for x in v):
+        if not isinstance(v, list) or not all(is_number(x) for x in v):
             raise ValueError(f"{name} = {v!r}: must be a list of numbers")
         return [float(x) for x in v]
     if kind == "number_or_vector":
-        if not _is_number(v):
+        if not is_number(v):
             raise ValueError(f"{name} = {v!r}: must be a number or a list of numbers")
         return float(v)
     if kind == "str_list":
@@ -202,15 +200,14 @@ def _canonical(name: str, kind: str, v):
             raise ValueError(f"{name} = {v!r}: must be a table {{variable = [lower, upper]}}")
         out = {}
         for key, b in v.items():
-            if not (isinstance(b, list) and len(b) == 2 and all(_is_number(x) for x in b)):
+            if not (isinstance(b, list) and len(b) == 2 and all(is_number(x) for x in b)):
                 raise ValueError(f"{name}.{toml_key(key)} = {b!r}: must be [lower, upper]")
             if not b[0] < b[1]:
                 raise ValueError(f"{name}.{toml_key(key)} = {b!r}: lower must be < upper")
             out[key] = [float(b[0]), float(b[1])]
         return out
     if kind == "int":
-        if not isinstance(v, int) or isinstance(v, bool) or v < _INT_MIN[name]:
-            raise ValueError(f"{name} = {v!r}: must be an integer >= {_INT_MIN[name]}")
+        check_int(name, v, _INT_MIN[name], TOML_INTEGERS)
         return v
     if kind == "bool":
         if not isinstance(v, bool):
@@ -220,7 +217,7 @@ def _canonical(name: str, kind: str, v):
         if not (
             isinstance(v, list)
             and v
-            and all(isinstance(r, list) and r and all(_is_number(x) for x in r) for r in v)
+            and all(isinstance(r, list) and r and all(is_number(x) for x in r) for r in v)
         ):
             raise ValueError(f"{name} = {v!r}: must be a list of rows of numbers")
         return [[float(x) for x in r] for r in v]

@@ -29,8 +29,17 @@ IMPLICIT_SOLVERS = ("kvaerno5",)
 EXPONENTIAL_SOLVERS = ("exprk4",)
 
 
-def _check_int(name: str, value, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+# What an integer setting may be: a Python or numpy integer (never a bool). TOML values are
+# Python integers only (``TOML_INTEGERS``): the configuration's tables check against those.
+INTEGERS = (int, np.integer)
+TOML_INTEGERS = (int,)
+
+
+def check_int(name: str, value, minimum: int, types: tuple = INTEGERS) -> None:
+    """Raise ``ValueError('name = v: must be an integer >= minimum')`` unless `value` is an
+    integer (of `types`, never a bool) of at least `minimum`: the one integer-minimum check
+    of the solver settings, the configuration's tables and ``[montecarlo]``."""
+    if isinstance(value, bool) or not isinstance(value, types) or value < minimum:
         raise ValueError(f"{name} = {value!r}: must be an integer >= {minimum}")
 
 
@@ -68,8 +77,8 @@ class SolverSettings:
             raise ValueError(
                 f"simulation.solver = {self.solver!r}: must be one of {', '.join(SOLVERS)}"
             )
-        _check_int("simulation.max_steps", self.max_steps, 1)
-        _check_int("simulation.fixed_steps", self.fixed_steps, 0)
+        check_int("simulation.max_steps", self.max_steps, 1)
+        check_int("simulation.fixed_steps", self.fixed_steps, 0)
         if self.fixed_steps and self.solver not in EXPONENTIAL_SOLVERS:
             raise ValueError(
                 f"simulation.fixed_steps = {self.fixed_steps}: fixed steps need solver = "
@@ -109,10 +118,42 @@ class SolverSettings:
         return dataclasses.asdict(self)
 
 
-def resolve_settings(settings: SolverSettings | None, **overrides) -> SolverSettings:
-    """`settings` (default ``SolverSettings()``) with the keyword `overrides` that are not None
-    (the individual ``rtol=``, ``atol=``, ``solver=``, ``max_steps=`` of the entry points)."""
-    return (SolverSettings() if settings is None else settings).replace(**overrides)
+_FIELDS = tuple(f.name for f in dataclasses.fields(SolverSettings))
+
+
+def resolve_settings(
+    settings: SolverSettings | None, *, default: SolverSettings | None = None, **overrides
+) -> SolverSettings:
+    """The solver settings of an entry point: ``settings=`` is the way to pass them; the single
+    keywords (``rtol=``, ``atol=``, ``solver=``, ``max_steps=``, ``fixed_steps=``) are
+    shorthand that overrides its fields. Every entry point that integrates (``solve``,
+    ``simulate``, ``fit``, ``misfit``, ``design_problem``, ``sensitivity``) resolves its
+    settings here and nowhere else.
+
+    **Arguments:**
+
+    - `settings`: a ``SolverSettings``, or ``None`` for `default`.
+    - `default`: the entry point's default (``None``: ``SolverSettings()``; ``fit`` passes
+      ``FIT_SETTINGS``).
+    - `overrides`: fields of ``SolverSettings``; those that are ``None`` are ignored.
+
+    **Returns:** a ``SolverSettings`` (`settings` itself when nothing is overridden).
+
+    **Raises:** ``ValueError`` (one line, naming the ``simulation.*`` field and its range) for a
+    value out of range, an object that is not a ``SolverSettings`` or an unknown keyword.
+    """
+    if settings is None:
+        settings = SolverSettings() if default is None else default
+    if not isinstance(settings, SolverSettings):
+        raise ValueError(  # noqa: TRY004 - bad input, like any other
+            f"settings = {settings!r}: must be a flexsat.SolverSettings"
+        )
+    for name in overrides:
+        if name not in _FIELDS:
+            raise ValueError(
+                f"settings: unknown solver setting {name!r}; settings: {', '.join(_FIELDS)}"
+            )
+    return settings.replace(**overrides)
 
 
 def run_length_s(orbit, *, duration_s=None, orbits=None, saves=1001) -> float:
@@ -128,5 +169,5 @@ def run_length_s(orbit, *, duration_s=None, orbits=None, saves=1001) -> float:
         check_range("simulation.orbits", orbits, gt=0)
         duration_s = float(orbits) * float(orbit.period)
     check_range("simulation.duration", duration_s, gt=0)
-    _check_int("simulation.saves", saves, 2)
+    check_int("simulation.saves", saves, 2)
     return float(duration_s)

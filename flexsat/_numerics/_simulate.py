@@ -73,8 +73,9 @@ def solve(
 
     - `sat`, `orbit`, `ic`: the model and its initial conditions.
     - `ts`: increasing save times (s) from 0; the integration runs from 0 to ``ts[-1]``.
-    - `settings`: the integrator's ``SolverSettings`` (static; default ``SolverSettings()``);
-      `rtol`, `atol`, `solver`, `max_steps`, where given, override its fields.
+    - `settings`: the integrator's ``SolverSettings`` (static; default ``SolverSettings()``),
+      the way to pass solver settings; `rtol`, `atol`, `solver`, `max_steps` are shorthand
+      that, where given, overrides its fields (``resolve_settings``).
     - `torque_law`: callable Module ``(t, state, dcm, coeffs, orbit) -> torque (3,)`` in N m,
       body axes (``flexsat.NoTorque``); ``None`` for no control torque.
     - `loads`: a tuple of ``flexsat.Load`` models (environment, controllers with states); their
@@ -387,7 +388,12 @@ class Trajectory(eqx.Module):
     `modal_qdot` (T, 4n) (m/s), `tip_position` (T, 2, 3) body axes relative to the hub's centre
     of mass (m), `tip_deflection` (T, 2, 3) the same minus the undeformed tip, `jacobi` (T,) the
     orbiting-frame energy (J; NaN on elliptic orbits, where it is not defined),
-    `true_anomaly` (T,) (rad), `aux` (T, M) the loads' auxiliary states, `num_steps`, the solver settings and the inputs.
+    `true_anomaly` (T,) (rad), `aux` (T, M) the loads' auxiliary states, `num_steps`,
+    `settings` (the run's ``SolverSettings``; its fields are also readable one by one:
+    `rtol`, `atol`, `solver`, `max_steps`, `fixed_steps`) and the inputs.
+
+    Built with ``settings=``; the single keywords ``rtol=``, ``atol=``, ``solver=``,
+    ``max_steps=``, ``fixed_steps=`` are shorthand for it (``resolve_settings``).
     """
 
     time: np.ndarray
@@ -405,28 +411,36 @@ class Trajectory(eqx.Module):
     true_anomaly: np.ndarray
     aux: np.ndarray
     num_steps: int
-    rtol: float
-    atol: float
-    solver: str
-    max_steps: int
+    settings: SolverSettings = eqx.field(static=True)
     satellite: Satellite
     orbit: Orbit
     initial: InitialConditions
     config_toml: str = ""
-    fixed_steps: int = 0
     stats: str = ""  # the solver's: accepted and rejected steps, segments, result
 
-    @property
-    def settings(self) -> SolverSettings:
-        """The run's ``SolverSettings`` (its fields are recorded one by one above)."""
-        return SolverSettings(
-            self.rtol, self.atol, self.solver, self.max_steps, fixed_steps=self.fixed_steps
-        )
+    def __init__(self, *, settings: SolverSettings | None = None, **fields):
+        shorthand = {k: fields.pop(k) for k in _SETTINGS_SHORTHAND if k in fields}
+        self.settings = resolve_settings(settings, **shorthand)
+        unknown = [k for k in fields if k not in _TRAJECTORY_FIELDS]
+        if unknown:
+            raise TypeError(f"Trajectory got unexpected keyword arguments: {', '.join(unknown)}")
+        for name, value in fields.items():
+            setattr(self, name, value)
+
+    # The settings' fields one by one (read-only), as before the run held one object.
+    rtol = property(lambda self: self.settings.rtol)
+    atol = property(lambda self: self.settings.atol)
+    solver = property(lambda self: self.settings.solver)
+    max_steps = property(lambda self: self.settings.max_steps)
+    fixed_steps = property(lambda self: self.settings.fixed_steps)
 
     def to_xarray(self):
         """An ``xarray.Dataset`` with dimension ``time`` (see ``flexsat.io``)."""
         return _DATASET_CONVERTER[0](self)
 
+
+_SETTINGS_SHORTHAND = ("rtol", "atol", "solver", "max_steps", "fixed_steps")
+_TRAJECTORY_FIELDS = frozenset(Trajectory.__dataclass_fields__)
 
 # The results layout is the interface's (``flexsat.io.trajectory_to_dataset``): ``flexsat.io``
 # registers it here when it is imported (``import flexsat`` does), so that this layer never
@@ -597,8 +611,8 @@ def simulate(
     - `duration_s` or `orbits`: length of the run (s, or orbital periods); exactly one (default
       one orbit).
     - `saves`: number of equally spaced output times (>= 2), including 0 and the end.
-    - `settings` (and `rtol`, `atol`, `solver`, `max_steps` overriding it), `torque_law`,
-      `loads`: see ``solve``.
+    - `settings` (the way to pass solver settings; `rtol`, `atol`, `solver`, `max_steps` are
+      shorthand overriding its fields), `torque_law`, `loads`: see ``solve``.
     - `progress`: show a progress bar.
 
     **Returns:** a ``Trajectory``.
@@ -668,7 +682,7 @@ def simulate(
         true_anomaly=ys[:, 7 + 2 * big_n],
         aux=ys[:, 8 + 2 * big_n :],
         num_steps=int(num_steps),
-        **settings.as_dict(),
+        settings=settings,
         satellite=sat,
         orbit=orbit,
         initial=ic,

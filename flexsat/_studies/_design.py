@@ -134,8 +134,9 @@ def design_problem(
 ) -> DesignProblem:
     """The ``DesignProblem`` of a model (see the module docstring for the terms).
 
-    `settings`: the solver's ``SolverSettings`` (default ``SolverSettings()``); `rtol`, `atol`,
-    `solver`, where given, override its fields.
+    `settings`: the solver's ``SolverSettings`` (default ``SolverSettings()``), the way to pass
+    solver settings; `rtol`, `atol`, `solver` are shorthand that, where given, overrides its
+    fields (``resolve_settings``).
 
     **Raises:** ``ValueError`` for an unknown objective or variable, or a non-positive budget,
     ratio or run length.

@@ -47,7 +47,7 @@ from .._numerics._parameters import (
     set_vector,
     unit_of,
 )
-from .._numerics._settings import SolverSettings
+from .._numerics._settings import SolverSettings, resolve_settings
 from .._numerics._simulate import solve
 from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
@@ -185,7 +185,7 @@ def predicted_observables(model, times, settings: SolverSettings | None = None) 
     """The ``OBSERVABLES`` of a model ``(sat, orbit, ic)`` at `times` (s): the curves a fit is
     judged by (``flexsat.plots.plot_fit``)."""
     sat, orbit, ic = model
-    settings = FIT_SETTINGS if settings is None else settings
+    settings = resolve_settings(settings, default=FIT_SETTINGS)
     ys, _, _ = solve(sat, orbit, ic, jnp.asarray(times, float), settings=settings)
     return observables(coefficients(sat), ys, ic.orientation)
 
@@ -255,12 +255,12 @@ def misfit(
     Differentiable in every array of ``sat``, ``orbit``, ``ic`` (the gradient of L with respect
     to the fitted parameters is what ``fit`` descends). `params` as in ``fit`` (only used to
     check names); `t_end`: the end of the time window (s; default the whole record);
-    `settings` (default ``FIT_SETTINGS``) and `rtol`, `atol`, `solver`, `max_steps` overriding
-    it: the solver.
+    `settings` (default ``FIT_SETTINGS``): the solver, the way to pass its settings; `rtol`,
+    `atol`, `solver`, `max_steps` are shorthand overriding its fields (``resolve_settings``).
     """
     require_x64("misfit")
-    settings = (FIT_SETTINGS if settings is None else settings).replace(
-        rtol=rtol, atol=atol, solver=solver, max_steps=max_steps
+    settings = resolve_settings(
+        settings, default=FIT_SETTINGS, rtol=rtol, atol=atol, solver=solver, max_steps=max_steps
     )
     model = model_tuple(sat, orbit, ic)
     prm = parse_parameters(params, model)
@@ -400,8 +400,10 @@ def fit(
       is below ``gtol`` times the loss, or the loss falls by less than ``ftol`` (relative)
       three iterations running.
     - `absolute_sigma`: take the sigmas as the true noise (covariance not rescaled).
-    - `settings`: the solver's ``SolverSettings`` (default ``FIT_SETTINGS``); `rtol`, `atol`,
-      `solver`, `max_solver_steps`, where given, override its fields.
+    - `settings`: the solver's ``SolverSettings`` (default ``FIT_SETTINGS``), the way to pass
+      solver settings. `rtol`, `atol`, `solver` and `max_solver_steps` (the solver's
+      ``max_steps``: `max_steps` here counts the optimizer's iterations) are shorthand that,
+      where given, overrides its fields (``resolve_settings``).
 
     **Returns:** a ``FitResult``. A fit that does not converge warns (``UserWarning``) and
     returns its best point with ``converged = False``.
@@ -428,8 +430,13 @@ def fit(
         raise ValueError(f"max_steps = {max_steps!r}: must be an integer >= 1")
     opt = optimizer_by_name(optimizer, float(learning_rate))
     is_lbfgs = optimizer == "lbfgs"
-    settings = (FIT_SETTINGS if settings is None else settings).replace(
-        rtol=rtol, atol=atol, solver=solver, max_steps=max_solver_steps
+    settings = resolve_settings(
+        settings,
+        default=FIT_SETTINGS,
+        rtol=rtol,
+        atol=atol,
+        solver=solver,
+        max_steps=max_solver_steps,
     )
     x0 = np.asarray(get_vector(model, prm))
     transform = make_transform(prm, x0, bounds)

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from .._numerics._parameters import REGISTRY
+from .._numerics._settings import TOML_INTEGERS, check_int
 from .._physics._checks import toml_key
 
 # TOML path -> (model, field) of the parameter it disperses (from the one registry).
@@ -72,7 +73,9 @@ step = "auto"                   # "fixed" (equal steps chosen and checked from t
 _INT_MIN = {"samples": 1, "seed": 0, "chunk_size": 1, "series_saves": 0}
 
 
-def _is_number(v) -> bool:
+def is_number(v) -> bool:
+    """Whether a TOML value is a number (an integer or a float, never a bool): the one test of
+    the configuration's tables (``_interface._schema``) and of ``[montecarlo]``."""
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
@@ -187,9 +190,9 @@ class MonteCarloSettings:
 
 
 def _number_or_list(name, v):
-    if _is_number(v):
+    if is_number(v):
         return float(v)
-    if isinstance(v, list) and v and all(_is_number(x) for x in v):
+    if isinstance(v, list) and v and all(is_number(x) for x in v):
         return [float(x) for x in v]
     raise ValueError(f"{name} = {v!r}: must be a number or a list of numbers")
 
@@ -260,14 +263,13 @@ def parse_montecarlo(table) -> MonteCarloSettings:
     for key, (kind, default) in _MC_KEYS.items():
         v = table.get(key, default)
         if kind == "int":
-            if not isinstance(v, int) or isinstance(v, bool) or v < _INT_MIN[key]:
-                raise ValueError(f"montecarlo.{key} = {v!r}: must be an integer >= {_INT_MIN[key]}")
+            check_int(f"montecarlo.{key}", v, _INT_MIN[key], TOML_INTEGERS)
         elif kind == "str":
             if v not in STEP_MODES:
                 raise ValueError(
                     f"montecarlo.{key} = {v!r}: must be one of {', '.join(STEP_MODES)}"
                 )
-        elif not _is_number(v) or not math.isfinite(v):
+        elif not is_number(v) or not math.isfinite(v):
             raise ValueError(f"montecarlo.{key} = {v!r}: must be a number")
         values[key] = float(v) if kind == "number" else v
     if values["series_saves"] == 1:
@@ -297,4 +299,4 @@ def parse_montecarlo(table) -> MonteCarloSettings:
     return MonteCarloSettings(**values, dispersions=dispersions)
 
 
-__all__ = ["DISPERSIBLE", "Dispersion", "MonteCarloSettings", "parse_montecarlo"]
+__all__ = ["DISPERSIBLE", "Dispersion", "MonteCarloSettings", "is_number", "parse_montecarlo"]
