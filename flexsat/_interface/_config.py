@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
+from .._numerics._parameters import REGISTRY
 from .._numerics._settings import SolverSettings, run_length_s
 from .._physics._initial import InitialConditions, initial_state
 from .._physics._orbit import Orbit
@@ -233,43 +234,27 @@ def config_from_models(
     those not given take their defaults.
     """
     initial = InitialConditions() if initial is None else initial
-    hub, bm = satellite.hub, satellite.booms
-    attitude: dict[str, Any] = {
-        "orientation": initial.orientation,
-        "angles": _floats(initial.angles),
-        "rates": _floats(initial.rates),
-    }
-    if initial.q is not None:
-        attitude["modal_q"] = _floats(initial.q)
-    if initial.qdot is not None:
-        attitude["modal_qdot"] = _floats(initial.qdot)
-    data = {
-        "hub": {"mass": _floats(hub.mass), "inertia": _floats(hub.inertia)},
-        "booms": {
-            "length": _floats(bm.length),
-            "mass": _floats(bm.mass),
-            "tip_mass": _floats(bm.tip_mass),
-            "bending_stiffness": _floats(bm.bending_stiffness),
-            "mount_angle": _floats(bm.mount_angle),
-            "root_offset": _floats(bm.root_offset),
-            "modes": int(bm.n_modes),
-            "log_decrement": _floats(bm.log_decrement),
-            "mode_shape": bm.mode_shape,
-            **({} if bm.root_stiffness is None else {"root_stiffness": _floats(bm.root_stiffness)}),
-            **({} if bm.root_stiffness is None else {"root_damping": _floats(bm.root_damping)}),
-        },
+    bm = satellite.booms
+    # The keys the registry does not cover (counts, names, the orbit's orientation) ...
+    data: dict[str, dict[str, Any]] = {
+        "hub": {},
+        "booms": {"modes": int(bm.n_modes), "mode_shape": bm.mode_shape},
         "orbit": {
-            "mu": _floats(orbit.mu),
-            "semi_major_axis": _floats(orbit.semi_major_axis),
-            "eccentricity": _floats(orbit.eccentricity),
-            "true_anomaly": _floats(orbit.true_anomaly),
             "inclination": _floats(orbit.inclination),
             "raan": _floats(orbit.raan),
             "arg_perigee": _floats(orbit.arg_perigee),
         },
-        "attitude": attitude,
+        "attitude": {"orientation": initial.orientation},
         "simulation": {k: v for k, v in simulation.items() if v is not None},
     }
+    # ... and every physical parameter under its TOML key, from the registry; an absent one
+    # (undeformed booms, clamped roots) stays absent.
+    for p in REGISTRY.values():
+        value = p.get((satellite, orbit, initial))
+        if value is None or (p.needs_root_springs and not bm.root_springs):
+            continue
+        table, key = p.toml.split(".")
+        data[table][key] = _floats(value)
     return parse_config(data)
 
 

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._physics._initial import InitialConditions
+from .._physics._initial import InitialConditions, modal_start
 from .._physics._satellite import Satellite
 
 
@@ -38,7 +38,9 @@ class PhysicalParameter:
     which of (satellite, orbit, initial conditions) holds it; `field`: its attribute path there
     (``booms.mass``); `toml`: its key in the configuration (``booms.mass``, the name Monte Carlo
     dispersions use); `positive`: optimized in log space; `units`: its SI unit (``"1"``:
-    dimensionless), as the files that name it write it.
+    dimensionless), as the files that name it write it; `needs_root_springs`: the parameter
+    exists only on booms with rotational root springs (``Booms.root_springs``), not on
+    clamped ones.
     """
 
     name: str
@@ -47,8 +49,10 @@ class PhysicalParameter:
     toml: str
     positive: bool
     units: str = "1"
+    needs_root_springs: bool = False
 
     def get(self, model):
+        """The model's leaf as held (``None`` where absent: modal_q, root_stiffness)."""
         obj = model[_MODEL_INDEX[self.model]]
         for part in self.field.split("."):
             obj = getattr(obj, part)
@@ -56,6 +60,14 @@ class PhysicalParameter:
 
     def where(self, model):
         """The leaf of ``model`` (for ``eqx.tree_at``)."""
+        return self.get(model)
+
+    def value(self, model):
+        """The parameter's value in ``model``: its leaf, with an absent initial modal
+        displacement or rate read as zeros (``modal_start``)."""
+        if self.model == "initial" and self.field in ("q", "qdot"):
+            q, qdot = modal_start(model[2], model[0].n_coordinates)
+            return q if self.field == "q" else qdot
         return self.get(model)
 
 
@@ -92,6 +104,7 @@ REGISTRY: dict[str, PhysicalParameter] = {
             "booms.root_stiffness",
             True,
             "N m/rad",
+            needs_root_springs=True,
         ),
         PhysicalParameter(
             "root_damping",
@@ -100,6 +113,7 @@ REGISTRY: dict[str, PhysicalParameter] = {
             "booms.root_damping",
             True,
             "N m s/rad",
+            needs_root_springs=True,
         ),
         PhysicalParameter("hub_mass", "satellite", "hub.mass", "hub.mass", True, "kg"),
         PhysicalParameter("hub_inertia", "satellite", "hub.inertia", "hub.inertia", True, "kg m^2"),
@@ -163,10 +177,8 @@ class Parameter:
 
 def _model_array(model, name: str):
     sat, _, ic = model
-    value = REGISTRY[name].get(model)
-    if value is None and name in ("initial_q", "initial_qdot"):
-        value = jnp.zeros(sat.n_coordinates)
-    if value is None and name in ("root_stiffness", "root_damping"):
+    value = REGISTRY[name].value(model)
+    if value is None and REGISTRY[name].needs_root_springs:
         raise ValueError(
             f"params: {name} needs rotational root springs (booms.root_stiffness); these "
             "booms are clamped"
@@ -261,13 +273,59 @@ def set_vector(model, params: list[Parameter], vector):
             new = jnp.asarray(current).at[p.index].set(chunk[0])
         else:
             new = chunk.reshape(jnp.shape(current))
-        where = REGISTRY[p.name].where
-        if where(model) is None:
-            # an absent initial_q / initial_qdot: fill the None leaf
-            model = eqx.tree_at(where, model, new, is_leaf=lambda x: x is None)
-        else:
-            model = eqx.tree_at(where, model, new)
+        model = set_parameters(model, {p.name: new}, checked=False)
     return model
+
+
+def _rebuilt(module, changes: dict):
+    """A copy of an equinox Module with fields changed, through its constructor (so its
+    converters and ``__check_init__`` run)."""
+    kwargs = {f.name: getattr(module, f.name) for f in dataclasses.fields(module)}
+    kwargs.update(changes)
+    return type(module)(**kwargs)
+
+
+def set_parameters(model, values: dict, *, checked: bool = True):
+    """A copy of ``model`` ``(sat, orbit, ic)`` with registry parameters set: the one setter of
+    a parameter on a model (``set_vector``, the Monte Carlo samples).
+
+    **Arguments:**
+
+    - `model`: ``(sat, orbit, ic)``.
+    - `values`: {registry name: value}, each the whole parameter (``hub_inertia``, not
+      ``hub_inertia[1]``).
+    - `checked`: ``True`` to rebuild the changed models through their constructors (values
+      converted and range-checked: host values, such as one Monte Carlo sample's draws);
+      ``False`` to replace the leaves with ``eqx.tree_at`` (differentiable, traced values: an
+      absent leaf such as ``initial_q`` is filled).
+
+    **Returns:** the new ``(sat, orbit, ic)``.
+
+    **Raises:** ``ValueError`` (the models' own one-line message, naming the TOML field) when
+    `checked` and a value is out of range.
+    """
+    if not checked:
+        for name, value in values.items():
+            where = REGISTRY[name].where
+            if where(model) is None:
+                # an absent initial_q / initial_qdot: fill the None leaf
+                model = eqx.tree_at(where, model, value, is_leaf=lambda x: x is None)
+            else:
+                model = eqx.tree_at(where, model, value)
+        return model
+    changes: dict[str, dict] = {"hub": {}, "booms": {}, "orbit": {}, "initial": {}}
+    for name, value in values.items():
+        p = REGISTRY[name]
+        parts = p.field.split(".")
+        changes[parts[0] if p.model == "satellite" else p.model][parts[-1]] = value
+    sat, orbit, ic = model
+    if changes["hub"] or changes["booms"]:
+        hub = _rebuilt(sat.hub, changes["hub"]) if changes["hub"] else sat.hub
+        booms = _rebuilt(sat.booms, changes["booms"]) if changes["booms"] else sat.booms
+        sat = _rebuilt(sat, {"hub": hub, "booms": booms})
+    orbit = _rebuilt(orbit, changes["orbit"]) if changes["orbit"] else orbit
+    ic = _rebuilt(ic, changes["initial"]) if changes["initial"] else ic
+    return sat, orbit, ic
 
 
 class Transform(eqx.Module):
@@ -365,5 +423,6 @@ __all__ = [
     "labels",
     "make_transform",
     "parse_parameters",
+    "set_parameters",
     "set_vector",
 ]

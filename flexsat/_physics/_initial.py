@@ -60,6 +60,15 @@ def quat_from_angles(pitch, yaw, roll, orientation: str = "along_track"):
     return quat_multiply(qstar, qnom)
 
 
+def modal_start(ic: InitialConditions, n_coordinates: int):
+    """The initial modal displacements (m) and rates (m/s), each (n_coordinates,): an absent
+    `q` is undeformed booms and an absent `qdot` booms at rest, both zeros (the one place that
+    says so: the initial state, the parameter registry and the Monte Carlo nominal values)."""
+    q = jnp.zeros(n_coordinates) if ic.q is None else jnp.asarray(ic.q, float)
+    qd = jnp.zeros(n_coordinates) if ic.qdot is None else jnp.asarray(ic.qdot, float)
+    return q, qd
+
+
 def initial_state(sat: Satellite, orbit: Orbit, ic: InitialConditions):
     """The flat state vector y0 (see ``flexsat._dynamics``)."""
     big_n = sat.n_coordinates
@@ -70,6 +79,5 @@ def initial_state(sat: Satellite, orbit: Orbit, ic: InitialConditions):
     dcm = dcm_from_quat(quat)
     nu0 = orbit.true_anomaly
     omega = ic.rates + orbit.true_anomaly_rate(nu0) * dcm[:, 1]
-    q = jnp.zeros(big_n) if ic.q is None else jnp.asarray(ic.q, float)
-    qd = jnp.zeros(big_n) if ic.qdot is None else jnp.asarray(ic.qdot, float)
+    q, qd = modal_start(ic, big_n)
     return jnp.concatenate([quat, omega, q, qd, jnp.atleast_1d(nu0)])

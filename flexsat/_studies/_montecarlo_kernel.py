@@ -21,14 +21,13 @@ gives:
 
 from __future__ import annotations
 
-import dataclasses
-
 import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._numerics._parameters import REGISTRY, set_parameters
 from .._numerics._settings import SolverSettings
 from .._numerics._simulate import solve_with_error_ratio
 from .._physics._coefficients import coefficients
@@ -82,27 +81,23 @@ SERIES = {
 }
 
 
-def _replace(module, **changes):
-    """A copy of an equinox Module with fields changed, through its constructor (so checked)."""
-    kwargs = {f.name: getattr(module, f.name) for f in dataclasses.fields(module)}
-    kwargs.update(changes)
-    return type(module)(**kwargs)
+# (model, field) of each registry parameter, as ``sample_models``'s `changes` name them.
+_BY_PLACE = {(p.model, p.field): p.name for p in REGISTRY.values()}
 
 
 def sample_models(base, changes: dict[str, dict]):
     """The (satellite, orbit, initial) of one sample: `base` (the nominal three) with the fields
-    of `changes` ({"hub"|"booms"|"orbit"|"initial": {field: value}}) replaced.
+    of `changes` ({"hub"|"booms"|"orbit"|"initial": {field: value}}) replaced, through the
+    registry's setter (``set_parameters``, checked).
 
     **Raises:** ``ValueError`` (the models' own one-line message) if a value is out of range.
     """
-    sat, orbit, ic = base
-    if changes.get("hub") or changes.get("booms"):
-        hub = _replace(sat.hub, **changes["hub"]) if changes.get("hub") else sat.hub
-        booms = _replace(sat.booms, **changes["booms"]) if changes.get("booms") else sat.booms
-        sat = _replace(sat, hub=hub, booms=booms)
-    orbit = _replace(orbit, **changes["orbit"]) if changes.get("orbit") else orbit
-    ic = _replace(ic, **changes["initial"]) if changes.get("initial") else ic
-    return sat, orbit, ic
+    values = {}
+    for key, fields in changes.items():
+        model = "satellite" if key in ("hub", "booms") else key
+        for field, value in fields.items():
+            values[_BY_PLACE[model, f"{key}.{field}" if model == "satellite" else field]] = value
+    return set_parameters(base, values)
 
 
 def stack(trees):
