@@ -135,41 +135,21 @@ def parse_config(data: dict) -> Config:
     raw = merge(data)
     if montecarlo is not None:
         raw["montecarlo"] = montecarlo.to_table()
-    hub, bm, orb, att, sim = (raw[t] for t in ("hub", "booms", "orbit", "attitude", "simulation"))
+    bm, orb, att, sim = (raw[t] for t in ("booms", "orbit", "attitude", "simulation"))
     # Ranges, lengths and names are checked by the models' __check_init__, whose messages use the
     # TOML names; only the settings that have no model are checked here.
+    fields = _registry_fields(raw)
     satellite = Satellite(
-        Hub(hub["mass"], hub["inertia"]),
-        Booms(
-            length=bm["length"],
-            mass=bm["mass"],
-            tip_mass=bm["tip_mass"],
-            bending_stiffness=bm["bending_stiffness"],
-            mount_angle=bm["mount_angle"],
-            root_offset=bm["root_offset"],
-            log_decrement=bm["log_decrement"],
-            n_modes=bm["modes"],
-            mode_shape=bm["mode_shape"],
-            root_stiffness=bm.get("root_stiffness"),
-            root_damping=bm.get("root_damping", 0.0),
-        ),
+        Hub(**fields["hub"]),
+        Booms(**fields["booms"], n_modes=bm["modes"], mode_shape=bm["mode_shape"]),
     )
     orbit = Orbit(
-        orb["mu"],
-        orb["semi_major_axis"],
-        orb["eccentricity"],
-        orb["true_anomaly"],
+        **fields["orbit"],
         inclination=orb["inclination"],
         raan=orb["raan"],
         arg_perigee=orb["arg_perigee"],
     )
-    initial = InitialConditions(
-        angles=att["angles"],
-        rates=att["rates"],
-        q=None if "modal_q" not in att else np.asarray(att["modal_q"], float),
-        qdot=None if "modal_qdot" not in att else np.asarray(att["modal_qdot"], float),
-        orientation=att["orientation"],
-    )
+    initial = InitialConditions(**fields["initial"], orientation=att["orientation"])
     initial_state(satellite, orbit, initial)  # checks the lengths of modal_q, modal_qdot
     if "epoch" in orb:
         parse_epoch(orb["epoch"])
@@ -192,6 +172,21 @@ def parse_config(data: dict) -> Config:
         loads=loads,
         torque_law=torque_law,
     )
+
+
+def _registry_fields(raw: dict) -> dict[str, dict[str, np.ndarray]]:
+    """The physical parameters given in the tables `raw`, read under their TOML keys from the
+    registry, as constructor keywords of the ``hub``, ``booms``, ``orbit`` and ``initial``
+    models (an absent optional key, such as ``attitude.modal_q``, is left to the model's
+    default)."""
+    fields: dict[str, dict[str, np.ndarray]] = {"hub": {}, "booms": {}, "orbit": {}, "initial": {}}
+    for p in REGISTRY.values():
+        table, key = p.toml.split(".")
+        if key in raw[table]:
+            parts = p.field.split(".")
+            model = parts[0] if p.model == "satellite" else p.model
+            fields[model][parts[-1]] = np.asarray(raw[table][key], float)
+    return fields
 
 
 def load_config(path: str | Path | None = None) -> Config:
