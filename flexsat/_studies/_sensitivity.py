@@ -286,11 +286,12 @@ def sensitivity(
     """Jacobian of chosen outputs with respect to parameters (see the module docstring).
 
     **Arguments:** `sat`, `orbit`, `ic` the model; `outputs` names from ``OUTPUTS``; `params`
-    parameter names (default: every physical parameter); `orbits`, `saves` and `settings` the run for
-    ``rms_pointing`` (``settings=`` is the way to pass solver settings; `rtol`, `atol`, `solver`
-    are shorthand overriding its fields, ``resolve_settings``); `mode` ``"forward"``/``"reverse"`` (default: by the
-    shapes); `progress` ``True`` for a line on stderr before and after the Jacobian (its
-    outputs and parameter block, then the time it took), or a callable taking those lines.
+    parameter names (default: every physical parameter); `orbits`, `saves` and `settings` the
+    run for ``rms_pointing`` (``settings=`` is the way to pass solver settings; `rtol`, `atol`,
+    `solver` are shorthand overriding its fields, ``resolve_settings``); `mode`
+    ``"forward"``/``"reverse"`` (default: by the shapes); `progress` ``True`` for a line on
+    stderr before and after the Jacobian (its outputs and parameter block, then the time it
+    took), or a callable taking those lines.
 
     **Raises:** ``ValueError`` for unknown outputs or parameters.
     """
