@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
+from .._numerics._parameters import REGISTRY
 from .._numerics._settings import SolverSettings, run_length_s
 from .._physics._initial import InitialConditions, initial_state
 from .._physics._orbit import Orbit
@@ -134,41 +135,21 @@ def parse_config(data: dict) -> Config:
     raw = merge(data)
     if montecarlo is not None:
         raw["montecarlo"] = montecarlo.to_table()
-    hub, bm, orb, att, sim = (raw[t] for t in ("hub", "booms", "orbit", "attitude", "simulation"))
+    bm, orb, att, sim = (raw[t] for t in ("booms", "orbit", "attitude", "simulation"))
     # Ranges, lengths and names are checked by the models' __check_init__, whose messages use the
     # TOML names; only the settings that have no model are checked here.
+    fields = _registry_fields(raw)
     satellite = Satellite(
-        Hub(hub["mass"], hub["inertia"]),
-        Booms(
-            length=bm["length"],
-            mass=bm["mass"],
-            tip_mass=bm["tip_mass"],
-            bending_stiffness=bm["bending_stiffness"],
-            mount_angle=bm["mount_angle"],
-            root_offset=bm["root_offset"],
-            log_decrement=bm["log_decrement"],
-            n_modes=bm["modes"],
-            mode_shape=bm["mode_shape"],
-            root_stiffness=bm.get("root_stiffness"),
-            root_damping=bm.get("root_damping", 0.0),
-        ),
+        Hub(**fields["hub"]),
+        Booms(**fields["booms"], n_modes=bm["modes"], mode_shape=bm["mode_shape"]),
     )
     orbit = Orbit(
-        orb["mu"],
-        orb["semi_major_axis"],
-        orb["eccentricity"],
-        orb["true_anomaly"],
+        **fields["orbit"],
         inclination=orb["inclination"],
         raan=orb["raan"],
         arg_perigee=orb["arg_perigee"],
     )
-    initial = InitialConditions(
-        angles=att["angles"],
-        rates=att["rates"],
-        q=None if "modal_q" not in att else np.asarray(att["modal_q"], float),
-        qdot=None if "modal_qdot" not in att else np.asarray(att["modal_qdot"], float),
-        orientation=att["orientation"],
-    )
+    initial = InitialConditions(**fields["initial"], orientation=att["orientation"])
     initial_state(satellite, orbit, initial)  # checks the lengths of modal_q, modal_qdot
     if "epoch" in orb:
         parse_epoch(orb["epoch"])
@@ -191,6 +172,21 @@ def parse_config(data: dict) -> Config:
         loads=loads,
         torque_law=torque_law,
     )
+
+
+def _registry_fields(raw: dict) -> dict[str, dict[str, np.ndarray]]:
+    """The physical parameters given in the tables `raw`, read under their TOML keys from the
+    registry, as constructor keywords of the ``hub``, ``booms``, ``orbit`` and ``initial``
+    models (an absent optional key, such as ``attitude.modal_q``, is left to the model's
+    default)."""
+    fields: dict[str, dict[str, np.ndarray]] = {"hub": {}, "booms": {}, "orbit": {}, "initial": {}}
+    for p in REGISTRY.values():
+        table, key = p.toml.split(".")
+        if key in raw[table]:
+            parts = p.field.split(".")
+            model = parts[0] if p.model == "satellite" else p.model
+            fields[model][parts[-1]] = np.asarray(raw[table][key], float)
+    return fields
 
 
 def load_config(path: str | Path | None = None) -> Config:
@@ -233,43 +229,27 @@ def config_from_models(
     those not given take their defaults.
     """
     initial = InitialConditions() if initial is None else initial
-    hub, bm = satellite.hub, satellite.booms
-    attitude: dict[str, Any] = {
-        "orientation": initial.orientation,
-        "angles": _floats(initial.angles),
-        "rates": _floats(initial.rates),
-    }
-    if initial.q is not None:
-        attitude["modal_q"] = _floats(initial.q)
-    if initial.qdot is not None:
-        attitude["modal_qdot"] = _floats(initial.qdot)
-    data = {
-        "hub": {"mass": _floats(hub.mass), "inertia": _floats(hub.inertia)},
-        "booms": {
-            "length": _floats(bm.length),
-            "mass": _floats(bm.mass),
-            "tip_mass": _floats(bm.tip_mass),
-            "bending_stiffness": _floats(bm.bending_stiffness),
-            "mount_angle": _floats(bm.mount_angle),
-            "root_offset": _floats(bm.root_offset),
-            "modes": int(bm.n_modes),
-            "log_decrement": _floats(bm.log_decrement),
-            "mode_shape": bm.mode_shape,
-            **({} if bm.root_stiffness is None else {"root_stiffness": _floats(bm.root_stiffness)}),
-            **({} if bm.root_stiffness is None else {"root_damping": _floats(bm.root_damping)}),
-        },
+    bm = satellite.booms
+    # The keys the registry does not cover (counts, names, the orbit's orientation) ...
+    data: dict[str, dict[str, Any]] = {
+        "hub": {},
+        "booms": {"modes": int(bm.n_modes), "mode_shape": bm.mode_shape},
         "orbit": {
-            "mu": _floats(orbit.mu),
-            "semi_major_axis": _floats(orbit.semi_major_axis),
-            "eccentricity": _floats(orbit.eccentricity),
-            "true_anomaly": _floats(orbit.true_anomaly),
             "inclination": _floats(orbit.inclination),
             "raan": _floats(orbit.raan),
             "arg_perigee": _floats(orbit.arg_perigee),
         },
-        "attitude": attitude,
+        "attitude": {"orientation": initial.orientation},
         "simulation": {k: v for k, v in simulation.items() if v is not None},
     }
+    # ... and every physical parameter under its TOML key, from the registry; an absent one
+    # (undeformed booms, clamped roots) stays absent.
+    for p in REGISTRY.values():
+        value = p.get((satellite, orbit, initial))
+        if value is None or (p.needs_root_springs and not bm.root_springs):
+            continue
+        table, key = p.toml.split(".")
+        data[table][key] = _floats(value)
     return parse_config(data)
 
 

@@ -55,7 +55,7 @@ def _fit_cmd(args) -> int:
             learning_rate=args.learning_rate,
             max_steps=args.max_steps,
             stages=stages,
-            settings=cfg.settings.replace(max_steps=cfg.max_steps),
+            settings=cfg.settings,
             progress=_progress(args),
         )
     show_warnings(caught)
@@ -102,7 +102,9 @@ def _design_cmd(args) -> int:
         **_given(
             d, "variables", "objective", "orbits", "saves", "mass_budget", "min_frequency_ratio"
         ),
-        settings=cfg.settings.replace(rtol=d.get("rtol"), atol=d.get("atol")),
+        settings=cfg.settings,
+        rtol=d.get("rtol"),
+        atol=d.get("atol"),
     )
     res = design(
         problem,
