@@ -151,7 +151,7 @@ def pool_rate(samples: int, chunk: int, workers: int, study: str = "parameters")
 
 
 def _models(samples: int, n_modes: int = 2, study: str = "parameters"):
-    from flexsat._interface._runner import dispersed_models, prepare
+    from flexsat._interface._montecarlo import dispersed_models, prepare
 
     run = prepare(study_toml(samples, CHUNK, n_modes, study=study))
     values = run.settings.draw(run.nominal, np.arange(samples))

@@ -111,7 +111,7 @@ def monte_carlo_rates(sat, orbit, solver, rtol, atol, workers: bool) -> dict:
     import tempfile
     from pathlib import Path
 
-    from flexsat._interface import _runner as _montecarlo
+    from flexsat._interface import _montecarlo
 
     out = {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -18,9 +18,9 @@ from ._version import __version__ as __version__
 # public name -> (module, name in it; None: the module itself)
 _PUBLIC: dict[str, tuple[str, str | None]] = {
     "io": (".io", None),
-    "draw_samples": ("._interface._runner", "draw_samples"),
-    "monte_carlo": ("._interface._runner", "monte_carlo"),
-    "open_monte_carlo": ("._interface._runner", "open_monte_carlo"),
+    "draw_samples": ("._interface._montecarlo", "draw_samples"),
+    "monte_carlo": ("._interface._montecarlo", "monte_carlo"),
+    "open_monte_carlo": ("._interface._montecarlo", "open_monte_carlo"),
     "Equilibrium": ("._numerics._linear", "Equilibrium"),
     "Modes": ("._numerics._linear", "Modes"),
     "equilibrium": ("._numerics._linear", "equilibrium"),

@@ -46,7 +46,7 @@ API_PAGES = {
     ),
     "api/studies.md": (
         "Studies",
-        ("._studies", "._interface._runner"),
+        ("._studies", "._interface._montecarlo"),
         "Identification, design, sensitivities, stability maps and Monte Carlo dispersion studies.",
     ),
     "api/interface.md": (

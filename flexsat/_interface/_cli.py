@@ -435,7 +435,7 @@ def _montecarlo(args) -> int:
     import tomllib
 
     from . import _config
-    from ._runner import monte_carlo
+    from ._montecarlo import monte_carlo
 
     cfg = _config.load_config(args.config)
     store = Path(args.out)
@@ -481,7 +481,7 @@ def _montecarlo(args) -> int:
 
 
 def _report(args) -> int:
-    from ._runner import open_monte_carlo
+    from ._montecarlo import open_monte_carlo
     from .._studies._report import monte_carlo_report, summarize_monte_carlo
     from ._plots import plot_monte_carlo
 

@@ -15,7 +15,7 @@ Distributions (parameters scalars, or lists of the parameter's shape):
 - ``lognormal``: `median`, `sigma` (the standard deviation of the logarithm).
 
 Values are absolute (they replace the nominal value). Units are those of the parameter (SI, rad).
-This module is numpy only; ``flexsat._interface._runner`` runs the samples.
+This module is numpy only; ``flexsat._interface._montecarlo`` runs the samples.
 """
 
 from __future__ import annotations
@@ -141,7 +141,7 @@ class MonteCarloSettings:
     - `final_window`: the fraction (0, 1] of the run at its end over which the final libration
       amplitude (max pointing error) is taken.
     - `step`: ``"fixed"``: every sample takes the same number of equal steps, chosen once per
-      study from a probe sample and checked sample by sample (``flexsat._interface._runner``:
+      study from a probe sample and checked sample by sample (``flexsat._interface._montecarlo``:
       samples whose local errors exceed the probe's are integrated again adaptively);
       ``"adaptive"``: the PID controller's steps per sample; ``"auto"`` (default): fixed with
       the exponential integrator (``simulation.solver = "exprk4"``), adaptive otherwise.

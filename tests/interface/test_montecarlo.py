@@ -194,7 +194,7 @@ def test_models_no_dispersion_touches_are_shared_and_give_the_stacked_results(or
     """A study that disperses only the initial state (and the orbit) passes the satellite (and
     the orbit) to the chunk once instead of stacked per sample; the solutions are those of the
     stacked, per-sample program."""
-    from flexsat._interface import _runner as mc
+    from flexsat._interface import _montecarlo as mc
     from flexsat._studies import _montecarlo_kernel as kernel
 
     text = SHARED.format(orbit=orbit)
@@ -257,7 +257,7 @@ def test_environment_and_control_models_follow_each_samples_satellite_and_orbit(
     tip-mass ratio) and tip-sensed rate damper (tip slopes, orbital rate) act with its own
     satellite's mode shapes and its own orbit: each sample equals ``simulate`` of that sample
     with the public constructors, and the loads matter (without them the answer differs)."""
-    from flexsat._interface import _runner as mc
+    from flexsat._interface import _montecarlo as mc
 
     run = mc.prepare(MODELS)
     cfg = run.config
@@ -322,7 +322,7 @@ series_saves = 21
 def test_root_springs_can_be_dispersed():
     """Dispersed root springs and dashpots: each sample is the simulation of booms built with
     its drawn k_r and c_r; clamped booms refuse the dispersion."""
-    from flexsat._interface import _runner as mc
+    from flexsat._interface import _montecarlo as mc
 
     out = mc.run_chunk(SPRINGS, 0)
     assert (out["result"] == 0).all()

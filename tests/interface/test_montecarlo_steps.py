@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import flexsat as fs
-from flexsat._interface import _runner as mc
+from flexsat._interface._montecarlo import _plan as mc
 
 STUDY = """\
 [booms]
