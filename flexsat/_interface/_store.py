@@ -45,8 +45,6 @@ import tempfile
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 from ._files import register_temporary, release_temporary, write_text
 
 PROGRESS = "_progress"
@@ -497,17 +495,6 @@ def writer(path: Path) -> str | None:
     finally:
         os.close(fd)  # releases the shared lock, if taken
     return None
-
-
-def empty_like_fill(dtype) -> object:
-    dtype = np.dtype(dtype) if dtype is not str else dtype
-    if dtype is str:
-        return ""
-    if np.issubdtype(dtype, np.floating):
-        return np.nan
-    if dtype == np.bool_:
-        return False
-    return -1
 
 
 __all__ = [
