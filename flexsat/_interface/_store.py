@@ -35,8 +35,6 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import fcntl
-import hashlib
-import itertools
 import json
 import os
 import shutil
@@ -45,7 +43,15 @@ import tempfile
 import warnings
 from pathlib import Path
 
-from ._files import register_temporary, release_temporary, write_text
+from ._files import register_temporary, release_temporary
+from ._store_records import (
+    chunk_keys,
+    digest,
+    file_problem,
+    files_record,
+    metadata_record,
+    write_json,
+)
 
 PROGRESS = "_progress"
 SKELETON = "skeleton"
@@ -58,60 +64,6 @@ def _zarr():
     import zarr
 
     return zarr
-
-
-# --- files and records ---------------------------------------------------------------------
-
-
-def _digest(file: Path) -> dict | None:
-    """{"size", "sha256"} of a file, None if there is none."""
-    try:
-        data = file.read_bytes()
-    except FileNotFoundError:
-        return None
-    return {"size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
-
-
-def _write_json(file: Path, obj) -> None:
-    """Write `obj` as JSON to `file` atomically (``flexsat._interface._files``)."""
-    write_text(file, json.dumps(obj))
-
-
-def _chunk_keys(arr, chunk: int | None) -> list[str]:
-    """The chunk keys (``c/i/0``, relative to the array's folder) of Zarr chunk `chunk` along
-    the first dimension of `arr` (None: every chunk of the array)."""
-    grid = [range(n) for n in arr.cdata_shape]
-    if chunk is not None:
-        grid[0] = [chunk] if chunk < arr.cdata_shape[0] else []
-    return [arr.metadata.encode_chunk_key(coords) for coords in itertools.product(*grid)]
-
-
-def _files_record(path: Path, group, names, chunk: int | None) -> dict[str, dict]:
-    """name -> {chunk key: digest} of the arrays `names` for Zarr chunk `chunk` (or all)."""
-    out = {}
-    for name in names:
-        keys = _chunk_keys(group[name], chunk)
-        out[name] = {k: _digest(path / name / k) for k in keys}
-    return out
-
-
-def _metadata_record(path: Path, names) -> dict[str, dict]:
-    files = ["zarr.json", *(f"{name}/zarr.json" for name in names)]
-    return {f: _digest(path / f) for f in files}
-
-
-def _file_problem(file: Path, recorded: dict | None) -> str | None:
-    """Why `file` differs from its record (None: it does not)."""
-    found = _digest(file)
-    if recorded is None:
-        return None if found is None else "unexpected chunk file"
-    if found is None:
-        return "missing file" if file.name == "zarr.json" else "missing chunk file"
-    if found["size"] != recorded["size"]:
-        return f"size {found['size']} != {recorded['size']} recorded"
-    if found["sha256"] != recorded["sha256"]:
-        return "content differs from its recorded checksum"
-    return None
 
 
 # --- the skeleton ----------------------------------------------------------------------------
@@ -163,10 +115,10 @@ def create_store(
             _filled(group[name])[:] = values
         (root / PROGRESS).mkdir()
         record = {
-            "metadata": _metadata_record(root, variables),
-            "initial": _files_record(root, group, initial, None),
+            "metadata": metadata_record(root, variables),
+            "initial": files_record(root, group, initial, None),
         }
-        _write_json(root / PROGRESS / SKELETON, record)
+        write_json(root / PROGRESS / SKELETON, record)
         if lock is not None:
             lock.hold_store(root / PROGRESS / LOCK)
         os.replace(root, path)
@@ -235,8 +187,8 @@ def mark_done(path: Path, chunk: int, names) -> None:
     """Mark run chunk `chunk` done, atomically, with the sizes and hashes of the Zarr chunk files
     of the arrays `names` that it wrote."""
     path = Path(path)
-    files = _files_record(path, open_group(path), names, chunk)
-    _write_json(_marker(path, chunk), {"chunk": chunk, "files": files})
+    files = files_record(path, open_group(path), names, chunk)
+    write_json(_marker(path, chunk), {"chunk": chunk, "files": files})
 
 
 def unmark(path: Path, chunks) -> None:
@@ -297,7 +249,7 @@ def _chunk_damage(path: Path, chunk: int) -> list[tuple[str, str]]:
         return [("_progress", f"unreadable done-marker {file.name}")]
     out = []
     for name, key, rec in items:
-        problem = _file_problem(path / name / key, rec)
+        problem = file_problem(path / name / key, rec)
         if problem:
             out.append((name, f"{problem} {key}" if "chunk file" in problem else problem))
     return out
@@ -314,18 +266,18 @@ def verify(path: Path) -> Damage:
     path = Path(path)
     problem = root_metadata_error(path)
     skeleton = read_skeleton(path)
-    root_problem = _file_problem(path / "zarr.json", skeleton["metadata"]["zarr.json"])
+    root_problem = file_problem(path / "zarr.json", skeleton["metadata"]["zarr.json"])
     if problem or root_problem:
         raise ValueError(problem or f"{path / 'zarr.json'} is damaged ({root_problem})")
     damage = Damage()
     for file, rec in skeleton["metadata"].items():
         if file != "zarr.json":
-            problem = _file_problem(path / file, rec)
+            problem = file_problem(path / file, rec)
             if problem:
                 damage.metadata[file] = problem
     for name, keys in skeleton["initial"].items():
         for key, rec in keys.items():
-            problem = _file_problem(path / name / key, rec)
+            problem = file_problem(path / name / key, rec)
             if problem:
                 damage.initial[name] = f"{problem} {key}" if "chunk file" in problem else problem
                 break
@@ -352,7 +304,7 @@ def rebuild_metadata(path: Path, files, variables: dict, chunk_size: int) -> lis
         _build_arrays(root, {n: variables[n] for n in names if n in variables}, chunk_size)
         for file in files:
             built = root / file
-            if not built.is_file() or _digest(built) != recorded.get(file):
+            if not built.is_file() or digest(built) != recorded.get(file):
                 failed.append(file)
                 continue
             (path / file).parent.mkdir(exist_ok=True)
@@ -369,8 +321,8 @@ def rewrite_initial(path: Path, initial: dict) -> None:
     for name, values in initial.items():
         _filled(group[name])[:] = values
     record = read_skeleton(path)
-    record["initial"].update(_files_record(path, group, initial, None))
-    _write_json(path / PROGRESS / SKELETON, record)
+    record["initial"].update(files_record(path, group, initial, None))
+    write_json(path / PROGRESS / SKELETON, record)
 
 
 def undone_problems(path: Path, n_chunks: int, names) -> list[tuple[int, str, str]]:
@@ -385,7 +337,7 @@ def undone_problems(path: Path, n_chunks: int, names) -> list[tuple[int, str, st
         for chunk in range(min(n_chunks, arr.cdata_shape[0] if arr.ndim else 0)):
             if chunk in done:
                 continue
-            keys = _chunk_keys(arr, chunk)
+            keys = chunk_keys(arr, chunk)
             if not any((path / name / k).exists() for k in keys):
                 continue
             rows = arr.chunks[0]
