@@ -19,11 +19,11 @@ from typing import TYPE_CHECKING
 from ._version import __version__ as __version__
 
 if TYPE_CHECKING:  # what the lazy names below are, for type checkers and IDEs
+    from ._interface._montecarlo import draw_samples as draw_samples
+    from ._interface._montecarlo import monte_carlo as monte_carlo
+    from ._interface._montecarlo import open_monte_carlo as open_monte_carlo
     from ._interface._plots import plot_monte_carlo as plot_monte_carlo
     from ._interface._plots import plot_stability as plot_stability
-    from ._interface._runner import draw_samples as draw_samples
-    from ._interface._runner import monte_carlo as monte_carlo
-    from ._interface._runner import open_monte_carlo as open_monte_carlo
     from ._numerics._linear import Equilibrium as Equilibrium
     from ._numerics._linear import Modes as Modes
     from ._numerics._linear import equilibrium as equilibrium
@@ -124,9 +124,9 @@ if TYPE_CHECKING:  # what the lazy names below are, for type checkers and IDEs
 # public name -> (module, name in it; None: the module itself)
 _PUBLIC: dict[str, tuple[str, str | None]] = {
     "io": (".io", None),
-    "draw_samples": ("._interface._runner", "draw_samples"),
-    "monte_carlo": ("._interface._runner", "monte_carlo"),
-    "open_monte_carlo": ("._interface._runner", "open_monte_carlo"),
+    "draw_samples": ("._interface._montecarlo", "draw_samples"),
+    "monte_carlo": ("._interface._montecarlo", "monte_carlo"),
+    "open_monte_carlo": ("._interface._montecarlo", "open_monte_carlo"),
     "Equilibrium": ("._numerics._linear", "Equilibrium"),
     "Modes": ("._numerics._linear", "Modes"),
     "equilibrium": ("._numerics._linear", "equilibrium"),

@@ -64,11 +64,11 @@ def solve(
     torque_law=None,
     loads=(),
     adjoint=None,
-    progress: bool = False,
 ):
     """Integrate the equations of motion and return the states at times ``ts``.
 
-    Pure and differentiable in every array of ``sat``, ``orbit`` and ``ic``; vmappable.
+    Pure and differentiable in every array of ``sat``, ``orbit`` and ``ic``; vmappable. It reports
+    no progress (it runs under ``jit``, ``grad`` and ``vmap``); ``simulate`` does.
 
     **Arguments:**
 
@@ -89,7 +89,7 @@ def solve(
     """
     require_x64("solve")
     settings = resolve_settings(settings, rtol=rtol, atol=atol, solver=solver, max_steps=max_steps)
-    return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), adjoint, progress)[:3]
+    return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), adjoint)[:3]
 
 
 def solve_with_error_ratio(
@@ -99,7 +99,7 @@ def solve_with_error_ratio(
     relative to the tolerance (``ExpRK4``; NaN for the other solvers). `per_sample` (static):
     the call is vmapped with a model per sample (then the exponential solver's linear part is
     one per sample too, and its products are fused loops: ``_exponential._matvec``)."""
-    return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), None, False, per_sample)
+    return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), None, per_sample)
 
 
 def _problem(sat, orbit, ic, settings: SolverSettings, torque_law, loads, fused=False):
@@ -140,7 +140,6 @@ def _solve(
     torque_law,
     loads,
     adjoint,
-    progress,
     fused=False,
 ):
     params, y0, linear, minors0 = _problem(sat, orbit, ic, settings, torque_law, loads, fused)
@@ -161,15 +160,10 @@ def _solve(
         max_steps=fixed + 1 if fixed else settings.max_steps,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
         throw=False,
-        progress_meter=_progress_meter(progress),
         event=_out_of_range_event(params, minors0),
     )
     ratio = sol.solver_state[1] if linear is not None else jnp.nan
     return sol.ys, sol.result, sol.stats["num_steps"], ratio
-
-
-def _progress_meter(progress: bool):
-    return diffrax.TqdmProgressMeter() if progress else diffrax.NoProgressMeter()
 
 
 # ``simulate`` integrates in segments of at most this many steps, each a call of one compiled

@@ -27,7 +27,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._numerics._parameters import REGISTRY, set_parameters
 from .._numerics._settings import SolverSettings
 from .._numerics._simulate import solve_with_error_ratio
 from .._physics._coefficients import coefficients
@@ -79,25 +78,6 @@ SERIES = {
     "roll": ("rad", "roll angle from the nominal orientation"),
     "tip_deflection": ("m", "largest tip displacement of either boom"),
 }
-
-
-# (model, field) of each registry parameter, as ``sample_models``'s `changes` name them.
-_BY_PLACE = {(p.model, p.field): p.name for p in REGISTRY.values()}
-
-
-def sample_models(base, changes: dict[str, dict]):
-    """The (satellite, orbit, initial) of one sample: `base` (the nominal three) with the fields
-    of `changes` ({"hub"|"booms"|"orbit"|"initial": {field: value}}) replaced, through the
-    registry's setter (``set_parameters``, checked).
-
-    **Raises:** ``ValueError`` (the models' own one-line message) if a value is out of range.
-    """
-    values = {}
-    for key, fields in changes.items():
-        model = "satellite" if key in ("hub", "booms") else key
-        for field, value in fields.items():
-            values[_BY_PLACE[model, f"{key}.{field}" if model == "satellite" else field]] = value
-    return set_parameters(base, values)
 
 
 def stack(trees):

@@ -194,7 +194,7 @@ def test_models_no_dispersion_touches_are_shared_and_give_the_stacked_results(or
     """A study that disperses only the initial state (and the orbit) passes the satellite (and
     the orbit) to the chunk once instead of stacked per sample; the solutions are those of the
     stacked, per-sample program."""
-    from flexsat._interface import _runner as mc
+    from flexsat._interface import _montecarlo as mc
     from flexsat._studies import _montecarlo_kernel as kernel
 
     text = SHARED.format(orbit=orbit)
@@ -257,7 +257,7 @@ def test_environment_and_control_models_follow_each_samples_satellite_and_orbit(
     tip-mass ratio) and tip-sensed rate damper (tip slopes, orbital rate) act with its own
     satellite's mode shapes and its own orbit: each sample equals ``simulate`` of that sample
     with the public constructors, and the loads matter (without them the answer differs)."""
-    from flexsat._interface import _runner as mc
+    from flexsat._interface import _montecarlo as mc
 
     run = mc.prepare(MODELS)
     cfg = run.config
@@ -322,7 +322,7 @@ series_saves = 21
 def test_root_springs_can_be_dispersed():
     """Dispersed root springs and dashpots: each sample is the simulation of booms built with
     its drawn k_r and c_r; clamped booms refuse the dispersion."""
-    from flexsat._interface import _runner as mc
+    from flexsat._interface import _montecarlo as mc
 
     out = mc.run_chunk(SPRINGS, 0)
     assert (out["result"] == 0).all()
@@ -601,3 +601,23 @@ def test_killed_worker_and_client_then_resume_on_the_cluster(cluster, tmp_path):
     assert resumed.attrs["complete"] == 1
     clean = fs.monte_carlo(_cfg(samples=samples, chunk=1), tmp_path / "clean.zarr").load()
     _bitwise(resumed, clean, PARAMS + EXACT + SUMMARY_FLOATS + SERIES)
+
+
+def test_progress_lines_count_samples_and_a_resumed_run_starts_from_its_done_chunks(
+    inprocess, tmp_path
+):
+    """``progress=callable``: one line per chunk with the samples done and failed (the common
+    progress mechanism, ``_numerics/_progress``); a resumed run starts from what is done."""
+    _, runs = inprocess
+    store, n = tmp_path / "p.zarr", int(runs[7].sizes["sample"])
+    lines: list[str] = []
+    fs.monte_carlo(_cfg(chunk=7), store, progress=lines.append)
+    done = [line for line in lines if " of " in line and "samples" in line]
+    assert len(done) == -(-n // 7), lines  # one per chunk
+    failed = int(np.count_nonzero(runs[7]["result"].values != 0))
+    assert done[-1].startswith(f"flexsat: monte carlo {n} of {n} samples, {failed} failed"), lines
+    os.remove(store / "_progress" / "chunk_000001")
+    lines.clear()
+    fs.monte_carlo(_cfg(chunk=7), store, progress=lines.append)
+    assert any(f"of {n} samples done before" in line for line in lines), lines
+    assert lines[-1].startswith(f"flexsat: monte carlo {n} of {n} samples"), lines
