@@ -3,9 +3,11 @@ points to a file that exists.
 
 The tour's shell block is run line by line in a temporary directory: each heredoc writes its
 file, each ``flexsat ...`` line runs the command line (in this process: the commands share one
-JAX compilation cache, which keeps the tour within a minute), and any other line fails the test,
-so the README holds only what this test can run. The set-up commands (venv creation) are not
-re-run; the test command is checked to be the one ``.ci/run`` runs.
+JAX compilation cache, which keeps the tour within a minute), the line activating the set-up's
+virtual environment is taken as done (this process runs in it), and any other line fails the
+test, so the README holds only what this test can run. The set-up commands (venv creation) are
+not re-run; the test command is checked to be the one ``.ci/run`` runs, and the tour to start
+by activating the environment they create (a new shell has no ``flexsat`` on its path).
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ import docs_hooks  # noqa: E402
 
 _FENCE = re.compile(r"^```(\w*)\n(.*?)^```\n", re.S | re.M)
 _HEREDOC = re.compile(r"^cat > (\S+) <<'EOF'$")
+# The lines that activate the set-up's virtual environment (``python3 -m venv .venv``).
+_ACTIVATE = (["source", ".venv/bin/activate"], [".", ".venv/bin/activate"])
 
 
 def blocks(text: str, *languages: str) -> list[str]:
@@ -41,9 +45,15 @@ def _tour_blocks() -> list[str]:
     return [b for b in blocks(README.read_text(), "bash", "sh") if "python3 -m venv" not in b]
 
 
+def _commands(block: str) -> list[str]:
+    """A shell block's lines that are neither blank nor comments (heredoc bodies included)."""
+    return [line for line in block.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+
+
 def run_shell_block(block: str, cwd: Path) -> list[list[str]]:
     """Run a README shell block in `cwd`: heredocs write their files, ``flexsat`` lines run
-    ``flexsat.cli.main`` (each must exit 0). Returns the commands run."""
+    ``flexsat.cli.main`` (each must exit 0), activating the set-up's environment is a no-op
+    (this process runs in it). Returns the commands run."""
     from flexsat.cli import main
 
     lines = iter(block.splitlines())
@@ -63,6 +73,8 @@ def run_shell_block(block: str, cwd: Path) -> list[list[str]]:
             (cwd / heredoc.group(1)).write_text("\n".join(body) + "\n")
             continue
         argv = shlex.split(line, comments=True)
+        if argv in _ACTIVATE:
+            continue
         assert argv[0] in ("flexsat", ".venv/bin/flexsat"), f"README: cannot run {line!r}"
         assert main(argv[1:]) == 0, line
         ran.append(argv[1:])
@@ -79,6 +91,17 @@ def test_setup_commands_and_ci():
     ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()[-1]
     assert setup[1] == ci
     assert "'.[test,docs]'" in ci
+
+
+def test_the_tour_starts_in_the_setup_environment():
+    """Pasted into a new shell after the set-up command, the tour finds ``flexsat``: its first
+    line activates the virtual environment that command creates, and no other line does."""
+    (venv,) = re.findall(r"python3 -m venv (\S+) ", _setup_blocks()[0])
+    tour = _tour_blocks()
+    first = shlex.split(_commands(tour[0])[0], comments=True)
+    assert first in _ACTIVATE and first[1] == f"{venv}/bin/activate", first
+    later = [line for block in tour for line in _commands(block)][1:]
+    assert not [line for line in later if "bin/activate" in line]
 
 
 @pytest.mark.slow
