@@ -465,6 +465,7 @@ def _add_montecarlo_parsers(sub) -> None:
 
 
 def _source(relative: str) -> ast.Module:
+    """The syntax tree of a module of the package (`relative` to ``flexsat/``), not run."""
     return ast.parse((_PACKAGE / relative).read_text(encoding="utf-8"))
 
 
@@ -512,6 +513,7 @@ def _registry_units() -> dict[str, str]:
 
 
 def _fit_parameters_text() -> str:
+    """``fit --help``'s list of the parameters ``--params`` takes, with their units."""
     units = _registry_units()
     # No-break spaces inside an entry, so that a line ends only between entries.
     entries = ", ".join(
@@ -546,6 +548,7 @@ def _annotated_keys(text: str) -> dict[str, str]:
 
 
 def _toml_value(value) -> str:
+    """A default as the TOML key would spell it (None: the key left out)."""
     if value is None:
         return "none"
     if isinstance(value, str):
@@ -556,6 +559,9 @@ def _toml_value(value) -> str:
 
 
 def _design_keys_text() -> str:
+    """``design --help``'s list of the ``[design]`` keys: each key's comment in the annotated
+    example (unit, range, meaning) and the default the command takes when the key is left out
+    (``design_problem``'s or ``design``'s, unless the comment names it)."""
     tree = _source("_studies/_design.py")
     defaults = {**_keyword_defaults(tree, "design_problem"), **_keyword_defaults(tree, "design")}
     lines = [
