@@ -47,7 +47,8 @@ def _tour_blocks() -> list[str]:
 
 def _commands(block: str) -> list[str]:
     """A shell block's lines that are neither blank nor comments (heredoc bodies included)."""
-    return [line for line in block.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    lines = block.splitlines()
+    return [line for line in lines if line.strip() and not line.lstrip().startswith("#")]
 
 
 def run_shell_block(block: str, cwd: Path) -> list[list[str]]:
