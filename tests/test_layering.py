@@ -188,3 +188,13 @@ def test_type_checkers_see_every_public_name():
                 seen[alias.asname] = (f".{node.module}", alias.name)
     assert seen == flexsat._PUBLIC
     assert sorted(flexsat.__all__) == sorted(["__version__", *flexsat._PUBLIC])
+
+
+def test_no_source_file_is_over_600_lines():
+    """One idea per module: no file of the package over 600 lines."""
+    long = {
+        str(p.relative_to(PACKAGE)): n
+        for p in PACKAGE.rglob("*.py")
+        if (n := len(p.read_text(encoding="utf-8").splitlines())) > 600
+    }
+    assert long == {}

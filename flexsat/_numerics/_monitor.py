@@ -1,4 +1,4 @@
-"""Watching a long integration from the host: the step budget and a progress bar.
+"""Watching a long integration from the host: the step budget and the share of the run done.
 
 ``simulate`` integrates in segments of a thousand steps or so, each a call of one compiled
 program (``_simulate._segment``) that resumes where the last stopped. Between two segments the
