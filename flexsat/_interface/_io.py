@@ -52,10 +52,12 @@ from .._numerics._linear_model import (
     SCHEMA,
     UNITS,
     LinearModel,
+    deprecated_names,
 )
 from .._physics._attitude import quat_from_dcm
 from .._physics._satellite import boom_geometry
 from .._studies._stability import STATUS_NAMES, parameter_units
+from .._version import __version__
 from ._files import atomic_output, write_bytes, write_text
 
 ENGINE = "h5netcdf"
@@ -91,12 +93,6 @@ _VARIABLES = {
     "jacobi": ((), "J", "Jacobi integral (energy in the orbiting frame); NaN if not defined"),
     "true_anomaly": ((), "rad", "true anomaly of the orbit"),
 }
-
-
-def _version() -> str:
-    from .._version import __version__
-
-    return __version__
 
 
 def trajectory_to_dataset(traj) -> xr.Dataset:
@@ -175,7 +171,7 @@ def trajectory_to_dataset(traj) -> xr.Dataset:
         "Conventions": "CF-1.10",
         "title": "flexsat simulation results",
         "config_toml": config_toml,
-        "flexsat_version": _version(),
+        "flexsat_version": __version__,
         "orientation": traj.initial.orientation,
         "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "num_steps": int(traj.num_steps),
@@ -372,7 +368,7 @@ def json_document(kind: str, data: dict) -> dict:
         raise ValueError(f"json kind {kind!r}: must be one of {', '.join(JSON_SCHEMAS)}")
     if "units" not in data:
         raise KeyError(f"{kind}: a JSON document needs its 'units' table")
-    return {"schema": JSON_SCHEMAS[kind], "flexsat_version": _version(), **data}
+    return {"schema": JSON_SCHEMAS[kind], "flexsat_version": __version__, **data}
 
 
 def dumps_json(kind: str, data: dict, indent: int | None = None) -> str:
@@ -482,6 +478,7 @@ def linear_model_dict(model: LinearModel) -> dict:
     doc = {name: getattr(model, name) for name in _TEXT_FIELDS}
     doc["stable"] = bool(model.stable)
     doc.update({name: list(getattr(model, name)) for name in NAMES})
+    doc.update({name: list(v) for name, v in deprecated_names(model).items()})
     doc["units"] = dict(UNITS)
     doc.update({name: _complex_json(a) for name, a in model.arrays().items()})
     return doc
@@ -490,7 +487,8 @@ def linear_model_dict(model: LinearModel) -> dict:
 def save_linear_model(model: LinearModel, path: str | Path) -> Path:
     """Write a ``LinearModel`` atomically, in the format of `path`'s suffix.
 
-    ``.npz``: one array per field, the names as string arrays, `units` a (k, 2) string array of
+    ``.npz``: one array per field, the names as string arrays (and, for one release,
+    `q_names_deprecated` and `x_names_deprecated`: the older spelling of the coordinate names), `units` a (k, 2) string array of
     (array name, unit), the text fields as 0-d strings. ``.mat``: the same variables, names as
     cell arrays, `units` a struct (field = array name). ``.json``: ``linear_model_dict``.
 
@@ -506,12 +504,14 @@ def save_linear_model(model: LinearModel, path: str | Path) -> Path:
     buf = io_module.BytesIO()
     if suffix == ".npz":
         data.update({name: np.asarray(getattr(model, name), dtype=str) for name in NAMES})
+        data.update({k: np.asarray(v, dtype=str) for k, v in deprecated_names(model).items()})
         data["units"] = np.array(list(UNITS.items()), dtype=str)
         np.savez(buf, **data)
     else:
         import scipy.io
 
         data.update({name: np.asarray(getattr(model, name), dtype=object) for name in NAMES})
+        data.update({k: np.asarray(v, dtype=object) for k, v in deprecated_names(model).items()})
         data["units"] = dict(UNITS)
         data["stable"] = np.asarray(int(model.stable))
         scipy.io.savemat(buf, data, do_compression=True, oned_as="column")

@@ -15,6 +15,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ._files import atomic_output
+from .._physics._observables import tip_deflection_norm
 from .._studies._report import summarize_monte_carlo
 from .._studies._stability import StabilityMap, classical_boundaries
 
@@ -162,7 +163,7 @@ def _run_series(ds, name: str, t) -> np.ndarray:
     """A run's series (pitch, yaw, roll in deg, unwrapped; tip_deflection: |boom 1| in m) on `t`."""
     tr = np.asarray(ds["time"], dtype=float)
     if name == "tip_deflection":
-        v = np.linalg.norm(np.asarray(ds["tip_deflection"], dtype=float)[:, 0], axis=-1)
+        v = tip_deflection_norm(np.asarray(ds["tip_deflection"], dtype=float))[:, 0]
     else:
         v = np.degrees(_unwrapped(ds[name]))
     if v.shape == t.shape and np.array_equal(tr, t):

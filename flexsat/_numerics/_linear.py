@@ -43,10 +43,10 @@ from .._physics._dynamics import (
     Params,
     forces,
     loads_initial_aux,
-    tip_positions,
     torque_law_or_none,
     vector_field,
 )
+from .._physics._observables import coordinate_names, tip_deflection
 from .._physics._orbit import Orbit, circular_orbit
 from .._physics._satellite import Satellite
 
@@ -116,7 +116,7 @@ def equilibrium(sat: Satellite, orbit: Orbit, orientation: str = "along_track", 
         quaternion=quat,
         omega=n_rate * dcm_from_quat(quat)[:, 1],
         q=q,
-        tip_deflection=tip_positions(coeffs, q) - coeffs.undeformed_tips,
+        tip_deflection=tip_deflection(coeffs, q),
         residual=jnp.max(jnp.abs(residual(x))),
     )
 
@@ -347,14 +347,6 @@ def _displacement_index(coordinates) -> list[int]:
     return [0, 1, 2, *range(6, 6 + big_n)]
 
 
-def _coordinate_names(n: int) -> tuple:
-    names = ["theta_x1", "theta_x2", "theta_x3"]
-    for boom in (1, 2):
-        for plane in ("in_plane", "out_of_plane"):
-            names += [f"q_boom{boom}_{plane}_{k}" for k in range(1, n + 1)]
-    return tuple(names)
-
-
 def _normalize_shape(vec, big_n):
     """Scale an eigenvector so that its largest displacement component is 1 (real)."""
     disp = np.concatenate([vec[:3], vec[6 : 6 + big_n]])
@@ -434,7 +426,7 @@ def modes(
         orbital_rate_rad_s=n_rate,
         max_real_part=max_re,
         vectors=vectors,
-        coordinates=_coordinate_names(n),
+        coordinates=coordinate_names(n),
         boom_shapes=boom_shapes,
         shape_s=shape_s,
     )

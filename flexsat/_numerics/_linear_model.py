@@ -40,7 +40,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._physics._attitude import (
-    angles_from_dcm,
     dcm_from_quat,
     nominal_dcm,
     quat_conjugate,
@@ -54,11 +53,17 @@ from .._physics._dynamics import (
     State,
     mass_matrix,
     split_state,
-    tip_positions,
     torque_law_or_none,
     vector_field,
 )
 from .._physics._modes import mode_functions
+from .._physics._observables import (
+    attitude_angles,
+    coordinate_names,
+    coordinate_units,
+    deprecated_coordinate_names,
+    tip_deflection,
+)
 from .._physics._orbit import Orbit, circular_orbit
 from .._physics._satellite import Booms, Satellite
 from .._physics._spring_modes import spring_mode_functions
@@ -241,12 +246,21 @@ class LinearModel:
         )
 
 
-def coordinate_names(n: int) -> tuple[tuple, tuple]:
-    """The names and units of p = (dtheta, q) for n modes per plane: q ordered (boom, plane,
-    mode), plane ``in`` (in-plane, along t_b) then ``out`` (out-of-plane, along x2)."""
-    names = ["dtheta_1", "dtheta_2", "dtheta_3"]
-    names += [f"q_b{b}_{p}_{a}" for b in (1, 2) for p in ("in", "out") for a in range(1, n + 1)]
-    return tuple(names), ("rad",) * 3 + ("m",) * (4 * n)
+def _state_names(q_names: tuple) -> tuple:
+    """x = (p, p'): the names of p, then the same with ``_dot``."""
+    return q_names + tuple(f"{name}_dot" for name in q_names)
+
+
+# Written into the files beside the names for one release: the older spelling of `q_names` and
+# `x_names` (``dtheta_1``, ``q_b1_in_1``; docs/linearize.md). Reading ignores them.
+DEPRECATED_NAMES = ("q_names_deprecated", "x_names_deprecated")
+
+
+def deprecated_names(model: LinearModel) -> dict[str, tuple]:
+    """`q_names` and `x_names` of `model` in the older spelling (``DEPRECATED_NAMES``)."""
+    n = (len(model.q_names) - 3) // 4
+    old = deprecated_coordinate_names(n)
+    return {"q_names_deprecated": old, "x_names_deprecated": _state_names(old)}
 
 
 class _Driven(eqx.Module):
@@ -307,9 +321,8 @@ def _field(x, u, coeffs: Coefficients, orbit: Orbit, quat_eq, law):
 def _outputs(x, coeffs: Coefficients, quat_eq, orientation: str):
     big_n = coeffs.n_coordinates
     dcm = dcm_from_quat(_attitude(quat_eq, x[:3]))
-    angles = jnp.stack(angles_from_dcm(dcm, orientation))
-    tips = tip_positions(coeffs, x[3 : 3 + big_n]) - coeffs.undeformed_tips
-    return jnp.concatenate([angles, tips.reshape(-1)])
+    tips = tip_deflection(coeffs, x[3 : 3 + big_n])
+    return jnp.concatenate([attitude_angles(dcm, orientation), tips.reshape(-1)])
 
 
 def _law_torque(x, coeffs: Coefficients, orbit: Orbit, quat_eq, law):
@@ -432,8 +445,8 @@ def linear_model(
     eq_shape = np.einsum("bpa,pas->bps", raw["equilibrium_q"].reshape(2, 2, n), phi)
     n_rate = float(raw["orbital_rate_rad_s"])
     max_re = float(lam.real.max())
-    q_names, q_units = coordinate_names(n)
-    x_names = q_names + tuple(f"{name}_dot" for name in q_names)
+    q_names, q_units = coordinate_names(n), coordinate_units(n)
+    x_names = _state_names(q_names)
     x_units = q_units + tuple(f"{u}/s" for u in q_units)
     return LinearModel(
         M=mass,

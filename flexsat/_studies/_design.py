@@ -6,7 +6,8 @@ forces the libration):
 
 - ``rms_pointing``: sqrt(mean(pitch^2 + yaw^2 + roll^2)) (rad);
 - ``peak_pointing``: max over the saves of sqrt(pitch^2 + yaw^2 + roll^2) (rad);
-- ``tip_deflection``: RMS magnitude of the boom-tip deflection (m).
+- ``tip_deflection``: RMS magnitude of the boom-tip deflection (m;
+  ``_observables.rms_tip_deflection``).
 
 The boom's mass per metre is held at its material value (the start's ``mass / length``), so a
 longer boom is heavier. Constraints (each optional, normalized to O(1)):
@@ -47,7 +48,7 @@ from .._numerics._settings import SolverSettings, resolve_settings
 from .._numerics._simulate import solve
 from .._physics._checks import require_x64
 from .._physics._coefficients import coefficients
-from .._physics._observables import observables
+from .._physics._observables import observables, rms_tip_deflection
 from ._optim import init_state, optimizer_by_name, optimizer_step
 from .._numerics._progress import reporter
 from ._sensitivity import natural_frequencies
@@ -89,7 +90,7 @@ class DesignProblem(eqx.Module):
         elif self.objective_name == "peak_pointing":
             val = jnp.sqrt(jnp.max(ang2))
         else:
-            val = jnp.sqrt(jnp.mean(jnp.sum(obs["tip_deflection"] ** 2, axis=(1, 2)) / 2))
+            val = rms_tip_deflection(obs["tip_deflection"])
         return jnp.where(result == diffrax.RESULTS.successful, val, jnp.inf)
 
     def first_bending_frequency(self, x):

@@ -9,14 +9,18 @@ shapes, stiffness and orbital rate from each sample's own coefficients and orbit
 gives:
 
 - summaries: `max_pointing_error`, `rms_pointing_error` (rad; ``_observables.pointing_error``),
-  `max_tip_deflection` (m, the largest tip displacement of either boom),
+  `max_tip_deflection` (m, the largest tip displacement of either boom over the run: the
+  largest ``_observables.max_tip_deflection_norm``),
   `final_libration_amplitude` (rad, the largest pointing error over the final window of the
   run), `captured` (the run succeeded and the final libration amplitude is below the capture
   threshold; otherwise the satellite tumbled), `num_steps`, `t_reached` (s, the last save
   reached);
 - `result` (``RESULT_CODES``; 0 success) and a failure text;
-- optionally a coarse time series (`pointing_error`, `pitch`, `yaw`, `roll`, `tip_deflection`)
-  on a subset of the save times.
+- optionally a coarse time series (`pointing_error`, `pitch`, `yaw`, `roll`,
+  `max_tip_deflection_norm`) on a subset of the save times. `max_tip_deflection_norm` (m, the
+  larger of the two booms' tip displacements at each save) was called `tip_deflection`, the
+  name the results file gives the (time, boom, 3) deflection vectors; for one release the
+  series is also written under that old name (``DEPRECATED_SERIES``), which will then go.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from .._numerics._parameters import REGISTRY, set_parameters
 from .._numerics._settings import SolverSettings
 from .._numerics._simulate import solve_with_error_ratio
 from .._physics._coefficients import coefficients
-from .._physics._observables import state_observables
+from .._physics._observables import max_tip_deflection_norm, state_observables
 
 # result code -> (name, meaning). 0..: diffrax's results as flexsat names them; INVALID: the
 # drawn parameters were out of the model's range (never integrated).
@@ -77,8 +81,16 @@ SERIES = {
     "pitch": ("rad", "pitch angle from the nominal orientation"),
     "yaw": ("rad", "yaw angle from the nominal orientation"),
     "roll": ("rad", "roll angle from the nominal orientation"),
-    "tip_deflection": ("m", "largest tip displacement of either boom"),
+    "max_tip_deflection_norm": ("m", "largest tip displacement of either boom"),
+    # The series' old name, written for one release (``DEPRECATED_SERIES``).
+    "tip_deflection": (
+        "m",
+        "deprecated: the same as max_tip_deflection_norm (largest tip displacement of either "
+        "boom); will be removed",
+    ),
 }
+# Old series name -> its new name: each old one is written too, a copy, for one release.
+DEPRECATED_SERIES = {"tip_deflection": "max_tip_deflection_norm"}
 
 
 # (model, field) of each registry parameter, as ``sample_models``'s `changes` name them.
@@ -155,7 +167,7 @@ def summarise_batch(
 
         def per_save(y):
             obs = state_observables(coeffs, y, orientation)
-            defl = jnp.max(jnp.sqrt(jnp.sum(obs["tip_deflection"] ** 2, axis=-1)))
+            defl = max_tip_deflection_norm(obs["tip_deflection"])
             return obs["pointing_error"], obs["pitch"], obs["yaw"], obs["roll"], defl
 
         err, pitch, yaw, roll, defl = jax.vmap(per_save)(ys_safe)
@@ -177,9 +189,17 @@ def summarise_batch(
             "captured": (code == 0) & (final_amp < threshold),
             "result": code,
         }
+        values = {
+            "pointing_error": err,
+            "pitch": pitch,
+            "yaw": yaw,
+            "roll": roll,
+            "max_tip_deflection_norm": defl,
+        }
+        values.update({old: values[new] for old, new in DEPRECATED_SERIES.items()})
         series = {
-            name: jnp.where(finite[series_index], v[series_index], nan)
-            for name, v in zip(SERIES, (err, pitch, yaw, roll, defl))
+            name: jnp.where(finite[series_index], values[name][series_index], nan)
+            for name in SERIES
         }
         return summaries, series
 
