@@ -134,9 +134,8 @@ REGISTRY: dict[str, PhysicalParameter] = {
     )
 }
 BY_TOML_KEY: dict[str, PhysicalParameter] = {p.toml: p for p in REGISTRY.values()}
-_REGISTRY = REGISTRY
 
-PARAMETER_NAMES = tuple(_REGISTRY)
+PARAMETER_NAMES = tuple(REGISTRY)
 
 # The physical parameters of the satellite and orbit (what ``sensitivity`` differentiates by).
 PHYSICAL_PARAMETERS = (
@@ -207,9 +206,9 @@ def parse_parameters(names, model) -> list[Parameter]:
     out, seen = [], set()
     for raw in names:
         m = _NAME_RE.match(str(raw))
-        if m is None or m.group(1) not in _REGISTRY:
+        if m is None or m.group(1) not in REGISTRY:
             raise ValueError(
-                f"params: unknown parameter {raw!r}; known parameters: {', '.join(_REGISTRY)}"
+                f"params: unknown parameter {raw!r}; known parameters: {', '.join(REGISTRY)}"
             )
         name, index = m.group(1), None if m.group(2) is None else int(m.group(2))
         value = _model_array(model, name)

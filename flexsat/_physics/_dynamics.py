@@ -33,9 +33,6 @@ right-hand side f, then the solve), kept as the reference the hot path is tested
 
 from __future__ import annotations
 
-import inspect
-import warnings
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -100,35 +97,10 @@ class SumTorque(eqx.Module):
         return sum((law(t, state, dcm, coeffs, orbit) for law in self.laws), jnp.zeros(3))
 
 
-class _FourArgumentLaw(eqx.Module):
-    """A torque law written for the older signature ``(t, state, dcm, coeffs)``."""
-
-    law: object
-
-    def __call__(self, t, state: State, dcm, coeffs, orbit):
-        return self.law(t, state, dcm, coeffs)
-
-
 def torque_law_or_none(law):
-    """`law` as a torque law of the signature ``(t, state, dcm, coeffs, orbit)``: ``NoTorque``
-    for ``None``; a callable of the older four-argument signature is adapted, with a
-    ``DeprecationWarning``."""
-    if law is None:
-        return NoTorque()
-    try:
-        params = inspect.signature(law).parameters.values()
-    except (TypeError, ValueError):  # no signature to read: take it as it is
-        return law
-    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
-    if len(positional) == 4 and not any(p.kind == p.VAR_POSITIONAL for p in params):
-        warnings.warn(
-            "torque laws take (t, state, dcm, coeffs, orbit); a law of the older signature "
-            "(t, state, dcm, coeffs) is adapted",
-            DeprecationWarning,
-            stacklevel=3,
-        )
-        return _FourArgumentLaw(law)
-    return law
+    """`law` as a torque law ``(t, state, dcm, coeffs, orbit) -> torque``: ``NoTorque`` for
+    ``None``, else `law` itself."""
+    return NoTorque() if law is None else law
 
 
 class Load(eqx.Module):
@@ -151,11 +123,6 @@ class Load(eqx.Module):
     def __call__(self, t, state: State, aux, dcm, coeffs, orbit):
         """**Returns:** `(torque (3,), generalized_force (N,), aux_dot (n_aux,))`."""
         raise NotImplementedError
-
-
-def loads_n_aux(loads) -> int:
-    """Total number of auxiliary states of a tuple of loads."""
-    return sum(int(load.n_aux) for load in loads)
 
 
 def loads_initial_aux(loads, coeffs, orbit):

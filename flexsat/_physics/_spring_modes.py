@@ -210,11 +210,3 @@ def spring_mode_functions(mode_shape: str, n: int, mass_ratio, kappa, s, n_quad:
     gen_mass = phi_q**2 @ jnp.asarray(wq) + mu * phi_1**2
     scale = jnp.sqrt((1.0 + mu) / gen_mass)[:, None]
     return tuple(scale * f[:, :m] for f in raw)
-
-
-def spring_mode_roots(mode_shape: str, n: int, mass_ratio, kappa):
-    """lam_k of the root-spring beam families (``None`` for ``"polynomial"``)."""
-    if mode_shape == "polynomial":
-        return None
-    mu = mass_ratio if mode_shape == "clamped_free_tip" else jnp.zeros_like(mass_ratio)
-    return spring_roots(n, jnp.asarray(mu), jnp.asarray(kappa))
