@@ -164,6 +164,8 @@ _PUBLIC: dict[str, tuple[str, str | None]] = {
     "RateDamping": ("._physics._control", "RateDamping"),
     "TiltedDipole": ("._physics._control", "TiltedDipole"),
     "rate_damping": ("._physics._control", "rate_damping"),
+    "AbstractLoad": ("._physics._dynamics", "AbstractLoad"),
+    "AbstractTorqueLaw": ("._physics._dynamics", "AbstractTorqueLaw"),
     "Load": ("._physics._dynamics", "Load"),
     "NoTorque": ("._physics._dynamics", "NoTorque"),
     "Params": ("._physics._dynamics", "Params"),

@@ -49,6 +49,7 @@ from .._physics._checks import require_x64
 from .._physics._coefficients import Coefficients, coefficients
 from .._physics._control import BiasWheel, RateDamping, check_linearisable, component_laws
 from .._physics._dynamics import (
+    AbstractTorqueLaw,
     Params,
     State,
     mass_matrix,
@@ -263,7 +264,7 @@ def deprecated_names(model: LinearModel) -> dict[str, tuple]:
     return {"q_names_deprecated": old, "x_names_deprecated": _state_names(old)}
 
 
-class _Driven(eqx.Module):
+class _Driven(AbstractTorqueLaw):
     """The torque law `law` plus the inputs u = (body torque (3), control commands)."""
 
     law: eqx.Module

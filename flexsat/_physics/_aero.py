@@ -52,7 +52,7 @@ import numpy as np
 
 from ._checks import as_float_array, check_range, concrete
 from ._coefficients import SHAPE_NODES
-from ._dynamics import Load, State
+from ._dynamics import AbstractLoad, State
 from ._orbit import EARTH_RADIUS, Orbit
 from ._satellite import Satellite
 
@@ -194,7 +194,7 @@ class AeroState(eqx.Module):
     velocity: jax.Array
 
 
-class AeroLoad(Load):
+class AeroLoad(AbstractLoad):
     """Free-molecular drag on hub, booms and tip masses (see the module docstring).
 
     Build it with ``aero_load(...)``; the boom's mode shapes and quadrature nodes come from the
@@ -234,6 +234,9 @@ class AeroLoad(Load):
         check_range("aero.boom_diameter", self.boom_diameter, ge=0)
         check_range("aero.tip_diameter", self.tip_diameter, ge=0)
         check_range("aero.earth_rate", self.earth_rate)
+
+    def initial_aux(self, coeffs, orbit):
+        return jnp.zeros(0)
 
     def __call__(self, t, state: State, aux, dcm, coeffs, orbit):
         out = aero_forces(self, state, dcm, coeffs, orbit)

@@ -62,7 +62,14 @@ import numpy as np
 
 from ._attitude import dcm_from_quat
 from ._checks import as_float_array, check_range
-from ._dynamics import NoTorque, State, SumTorque, jacobi_integral, split_state
+from ._dynamics import (
+    AbstractTorqueLaw,
+    NoTorque,
+    State,
+    SumTorque,
+    jacobi_integral,
+    split_state,
+)
 from ._orbit import Orbit
 from ._satellite import Satellite
 
@@ -98,7 +105,7 @@ def tip_rotation(coeffs, q):
     return 0.5 * (s_in @ ax_in + s_out @ ax_out)
 
 
-class RateDamping(eqx.Module):
+class RateDamping(AbstractTorqueLaw):
     """M^C = -K_d w_meas: rate damping relative to the orbital frame (see the module docstring).
 
     **Arguments:**
@@ -146,7 +153,7 @@ def rate_damping(
     return RateDamping(gain, sensor)
 
 
-class BiasWheel(eqx.Module):
+class BiasWheel(AbstractTorqueLaw):
     """A constant-speed pitch momentum wheel: M^C = -w x h_w, h_w = `momentum` x2 (N m s).
 
     ``momentum`` > 0 points along +x2, the orbit normal at the nominal attitude.
@@ -206,7 +213,7 @@ class TiltedDipole(eqx.Module):
         return MU0_OVER_4PI * (3.0 * (m @ r_eci) * r_eci / r2 - m) / (r2 * r)
 
 
-class MagneticDamper(eqx.Module):
+class MagneticDamper(AbstractTorqueLaw):
     """Magnetic libration damper: m = k (w_rel x B_body) (smoothly limited), M^C = m x B_body.
 
     **Arguments:** `gain` k (A m^2 s / T), >= 0; `orbit`: accepted for compatibility and not

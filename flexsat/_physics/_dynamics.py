@@ -21,7 +21,8 @@ integral is conserved exactly on circular orbits without damping.
 
 State vector y (flat, float64): [quaternion (4), w (3), q (N), q' (N), true anomaly nu (1),
 auxiliary states of the loads (M)]. M = 0 unless an environment or controller model with states
-of its own (a boom's thermal lag, say) is switched on; see ``Load``.
+of its own (a boom's thermal lag, say) is switched on; see ``AbstractLoad``. Torque laws
+(``AbstractTorqueLaw``) give the control torque M^C.
 
 The hot path (``accelerations``) regroups the precomputed tensors so that everything linear in
 q is one matrix-vector product and everything linear in q' another (the quadratic terms as
@@ -31,12 +32,13 @@ block structure (a 3x3 Schur complement inverted in closed form): no general lin
 right-hand side f, then the solve), kept as the reference the hot path is tested against.
 """
 
-from __future__ import annotations
+import abc
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from equinox import AbstractClassVar
 
 from ._attitude import dcm_from_quat, quat_rate
 from ._coefficients import _SYM6_WEIGHT, Coefficients
@@ -75,20 +77,29 @@ def join_state(s: State):
     )
 
 
-class NoTorque(eqx.Module):
-    """The default guidance/damping torque law M^C = 0.
+class AbstractTorqueLaw(eqx.Module):
+    """Base class of the guidance/damping torque laws M^C.
 
     A torque law is a callable (an ``eqx.Module``, so that its gains are differentiable)
     ``(t, state, dcm, coeffs, orbit) -> torque (3,)`` (N m, body axes): `state` a ``State``,
     `dcm` the orbital-to-body matrix, `coeffs` the satellite's ``Coefficients`` and `orbit` its
-    ``Orbit``: every model quantity a law needs comes from these arguments.
+    ``Orbit``: every model quantity a law needs comes from these arguments. Subclasses are final
+    and implement ``__call__``; any callable of that signature is accepted where a law is.
     """
+
+    @abc.abstractmethod
+    def __call__(self, t, state: State, dcm, coeffs, orbit):
+        """**Returns:** the torque (3,) (N m, body axes)."""
+
+
+class NoTorque(AbstractTorqueLaw):
+    """The default torque law M^C = 0 (see ``AbstractTorqueLaw``)."""
 
     def __call__(self, t, state: State, dcm, coeffs, orbit):
         return jnp.zeros(3, state.omega.dtype)
 
 
-class SumTorque(eqx.Module):
+class SumTorque(AbstractTorqueLaw):
     """The sum of several torque laws ``(t, state, dcm, coeffs, orbit) -> torque (3,)``."""
 
     laws: tuple
@@ -103,26 +114,31 @@ def torque_law_or_none(law):
     return NoTorque() if law is None else law
 
 
-class Load(eqx.Module):
+class AbstractLoad(eqx.Module):
     """Base class of the optional external-load models (environment torques, generalized forces
     on the bending coordinates, controllers with states of their own).
 
     A load contributes a torque (N m, body axes) to the attitude equation and a generalized
     force (N, per modal coordinate) to the bending equations, and may carry `n_aux` auxiliary
     states of its own (appended to the state vector after the true anomaly, in the order of
-    ``Params.loads``) with their time derivatives. Subclasses implement ``__call__`` and, when
-    `n_aux` > 0, ``initial_aux``. Everything must be pure JAX (jit-, vmap- and grad-friendly).
+    ``Params.loads``) with their time derivatives. Subclasses are final: they set the class
+    attribute `n_aux` and implement ``initial_aux`` and ``__call__``. Everything must be pure
+    JAX (jit-, vmap- and grad-friendly).
     """
 
-    n_aux = 0  # class attribute: number of auxiliary states
+    n_aux: AbstractClassVar[int]  # number of auxiliary states (a class attribute)
 
+    @abc.abstractmethod
     def initial_aux(self, coeffs, orbit):
         """The auxiliary states at t = 0, shape (n_aux,)."""
-        return jnp.zeros(self.n_aux)
 
+    @abc.abstractmethod
     def __call__(self, t, state: State, aux, dcm, coeffs, orbit):
         """**Returns:** `(torque (3,), generalized_force (N,), aux_dot (n_aux,))`."""
-        raise NotImplementedError
+
+
+# The public name of the load base class (``flexsat.Load``).
+Load = AbstractLoad
 
 
 def loads_initial_aux(loads, coeffs, orbit):
@@ -324,7 +340,7 @@ def accelerations(c: Coefficients, w, q, qd, k, mu_r3, torque, load_fq=None):
 
 class Params(eqx.Module):
     """Everything the vector field needs: coefficients, orbit, torque law and optional loads
-    (a tuple of ``Load``; their auxiliary states follow the true anomaly in the state)."""
+    (a tuple of ``AbstractLoad``; their auxiliary states follow the true anomaly in the state)."""
 
     coeffs: Coefficients
     orbit: Orbit

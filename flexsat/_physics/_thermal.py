@@ -55,7 +55,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import as_float_array, check_range, concrete
-from ._dynamics import Load, State
+from ._dynamics import AbstractLoad, State
 from ._satellite import Satellite
 from ._sun import annual_sun_direction, illumination
 
@@ -120,7 +120,7 @@ specific_heat = 420.0           # c (J/kg/K), > 0, BeCu: only for the default ti
 """
 
 
-class ThermalBending(Load):
+class ThermalBending(AbstractLoad):
     """Solar thermal bending of both booms (module docstring), an optional ``Load`` with four
     auxiliary states: the thermal curvatures (1/m) [boom 1 in-plane, boom 1 out-of-plane,
     boom 2 in-plane, boom 2 out-of-plane]. Build it with ``thermal_bending``.
