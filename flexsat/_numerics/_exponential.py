@@ -37,7 +37,6 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from diffrax._local_interpolation import AbstractLocalInterpolation
 
 _TAYLOR_TERMS = 16  # of phi_3 on |z| < 1: truncation error < 1 / 19!
 
@@ -154,7 +153,7 @@ def _weights(z, theta=1.0):
     return e, *_output_weights(theta * p1, theta**2 * p2, theta**3 * p3)
 
 
-class ExpRK4Interpolation(AbstractLocalInterpolation):
+class ExpRK4Interpolation(diffrax.AbstractLocalInterpolation):
     """The stiff-order-3 continuous extension of ``ExpRK4`` on one step."""
 
     t0: float

@@ -19,7 +19,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from diffrax._term import WrapTerm
 
 from .._physics._attitude import nominal_dcm
 from .._physics._checks import check_range, require_x64
@@ -39,6 +38,7 @@ from .._physics._initial import InitialConditions, initial_state
 from .._physics._observables import state_observables
 from .._physics._orbit import Orbit
 from .._physics._satellite import Satellite
+from ._diffrax_private import WrapTerm, resumable
 from ._exponential import linear_part
 from ._exports import exported
 from ._monitor import BudgetError, HostMonitor
@@ -181,52 +181,8 @@ def _progress_meter(progress: bool):
 SEGMENT_STEPS = 1000
 
 
-def _resumable(controller):
-    """`controller`, also remembering the end of the step it proposes next (the loop state
-    holds it, not the controller's state): a new segment starts with that very step."""
-    cls = (
-        _ResumableAdaptive
-        if isinstance(controller, diffrax.AbstractAdaptiveStepSizeController)
-        else _Resumable
-    )
-    return cls(controller)
-
-
-class _Resumable(diffrax.AbstractStepSizeController):
-    inner: diffrax.AbstractStepSizeController
-
-    def wrap(self, direction):
-        return type(self)(self.inner.wrap(direction))
-
-    def init(self, terms, t0, t1, y0, dt0, args, func, error_order):
-        tnext, state = self.inner.init(terms, t0, t1, y0, dt0, args, func, error_order)
-        return tnext, (state, jnp.asarray(tnext, float))
-
-    def adapt_step_size(self, t0, t1, y0, y1_candidate, args, y_error, error_order, state):
-        keep, t0_next, t1_next, jump, inner, result = self.inner.adapt_step_size(
-            t0, t1, y0, y1_candidate, args, y_error, error_order, state[0]
-        )
-        return keep, t0_next, t1_next, jump, (inner, jnp.asarray(t1_next, float)), result
-
-
-class _ResumableAdaptive(_Resumable, diffrax.AbstractAdaptiveStepSizeController):
-    inner: diffrax.AbstractAdaptiveStepSizeController
-
-    @property
-    def rtol(self):
-        return self.inner.rtol
-
-    @property
-    def atol(self):
-        return self.inner.atol
-
-    @property
-    def norm(self):
-        return self.inner.norm
-
-
 def _controller(settings: SolverSettings):
-    return _resumable(settings.stepsize_controller())
+    return resumable(settings.stepsize_controller())
 
 
 @eqx.filter_jit
