@@ -1,6 +1,6 @@
 """Aerodynamic drag torque and generalized forces on the booms (optional ``[aero]`` load).
 
-Model (issue 5 item 3; beyond the seed). Free-molecular drag in the simplest "drag-only"
+Model (beyond the seed). Free-molecular drag in the simplest "drag-only"
 form: every surface element moving at velocity v relative to the atmosphere feels
 
     dF = -1/2 rho C_D dA_proj |v| v,

@@ -25,7 +25,7 @@ acceleration of the reference point and "balances" it against the gravity terms 
 the displacement of the centre of mass (end of seed section 2), which to this order is the same
 thing written in other variables.
 
-Non-ideal attachment (``Booms.root_stiffness``, issue 5 item 1): with rotational root springs
+Non-ideal attachment (``Booms.root_stiffness``): with rotational root springs
 k_r and dashpots c_r the shapes of each bending plane are those of the boom on its spring
 (``_spring_modes``), with phi_a'(0) != 0; nothing above assumes a zero root slope (the
 foreshortening integral runs from the root, so it carries the rigid rotation about the hinge and

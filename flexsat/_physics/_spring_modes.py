@@ -1,6 +1,6 @@
 """Assumed-mode shapes of a boom whose root is a rotational spring (non-ideal attachment).
 
-Model (issue 5 item 1, ``root_springs``): the boom of ``_modes`` (length L, distributed mass m1,
+Model (``Booms.root_springs``): the boom of ``_modes`` (length L, distributed mass m1,
 bending stiffness EJ, tip mass m2, dimensionless arc length s = y / L in [0, 1]) is attached to
 the hub by a hinge with a rotational spring k_r (N m/rad) in the bending plane instead of being
 clamped. The transverse deflection stays w(s, t) = sum_a q_a(t) phi_a(s) with w(0) = 0, but the

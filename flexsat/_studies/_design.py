@@ -19,7 +19,7 @@ longer boom is heavier. Constraints (each optional, normalized to O(1)):
 
 Constraint method: the augmented Lagrangian (Powell-Hestenes-Rockafellar) for inequalities,
 L = f + sum_i [max(0, lambda_i + rho g_i)^2 - lambda_i^2] / (2 rho), minimized by L-BFGS or Adam
-in the transformed space of ``flexsat._parameters`` (log space; bounds by a logistic map, so they
+in the transformed space of ``flexsat._numerics._parameters`` (log space; bounds by a logistic map, so they
 hold at every iterate), then lambda_i <- max(0, lambda_i + rho g_i) and rho grows while the
 violation does not shrink. It converges to a KKT point with exact multipliers and without the
 ill-conditioning of a pure penalty; the multipliers say which constraints are active.

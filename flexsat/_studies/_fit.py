@@ -13,7 +13,7 @@ saves, forward mode (``diffrax.ForwardMode``) is cheaper for Jacobians, and it i
 Gauss-Newton covariance uses; ``BacksolveAdjoint`` saves memory on very long records but its
 gradients are only as accurate as the backward solve.
 
-Parameters (``flexsat._parameters``) are optimized in an unconstrained space: positive ones in
+Parameters (``flexsat._numerics._parameters``) are optimized in an unconstrained space: positive ones in
 log space, bounded ones through a logistic map between their bounds. Optimizers: L-BFGS
 (``optax.lbfgs``, zoom line search) and Adam (``optax.adam``). Long records, whose single-shot
 loss is rough in the frequency-like parameters (a wrong EJ puts the boom oscillation out of phase
@@ -387,7 +387,7 @@ def fit(
 
     - `sat`, `orbit`, `ic`: the model; the values of the fitted parameters are the initial guess.
     - `data`: ``Observations``, or a results ``xarray.Dataset`` (``flexsat.io`` layout).
-    - `params`: names to fit, a comma-separated string or a list (``flexsat._parameters``).
+    - `params`: names to fit, a comma-separated string or a list (``flexsat._numerics._parameters``).
     - `optimizer`: ``"lbfgs"`` (default) or ``"adam"`` (with `learning_rate`, in the
       transformed space: about the relative step of positive parameters).
     - `max_steps`: iterations per stage.

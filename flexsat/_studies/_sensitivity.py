@@ -4,7 +4,7 @@ Outputs: ``frequencies`` (the 3 + 4n natural frequencies about the relative equi
 ascending, rad/s; labelled ``frequency[1]`` .. ``frequency[3 + 4n]``, numbered from 1 as in the
 ``modes`` table), ``tip_deflection`` (the equilibrium tip deflection of boom 1, (3,), m),
 ``rms_pointing`` (the RMS of pitch, yaw and roll over a run, rad). Parameters: the names of
-``flexsat._parameters.PHYSICAL_PARAMETERS`` (or any registry name). Each Jacobian is reported raw
+``flexsat._numerics._parameters.PHYSICAL_PARAMETERS`` (or any registry name). Each Jacobian is reported raw
 (dy/dp, SI) and normalized, d ln y / d ln p = (p / y) dy/dp (NaN where p or y is zero).
 
 Mode: forward (``jax.jacfwd``) when there are at least as many outputs as parameters, reverse

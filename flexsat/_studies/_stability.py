@@ -32,7 +32,7 @@ Parameters (``NAME`` in ``--grid NAME=lo:hi:n``):
   value: I1 = I2 (1 - k3) / (1 - k1 k3), I3 = I2 (1 - k1) / (1 - k1 k3), J_hub = I - I_booms.
   The hub inertia must stay positive: use light booms (the rigid, hub-dominated limit);
 - ``control.rate_gain`` (N m s, all three axes), ``control.wheel_momentum`` (N m s): the gains of
-  the ``[control]`` torque laws (``flexsat._control``).
+  the ``[control]`` torque laws (``flexsat._physics._control``).
 
 Classical rigid-body regions (along-track, circular orbit; Hughes, Spacecraft Attitude Dynamics,
 sec. 9.3; DeBra and Delp 1961): pitch is stable iff I1 > I3, i.e. k1 > k3; roll-yaw iff
@@ -265,7 +265,7 @@ def stability_map(
       same semi-major axis, as in ``flexsat.modes``).
     - `grid`: ``{name: values}`` with two entries (see the module docstring for the names).
     - `orientation`: the nominal attitude.
-    - `torque_law`: the closed-loop control law (``flexsat._control``), or ``None``.
+    - `torque_law`: the closed-loop control law (``flexsat._physics._control``), or ``None``.
     - `tol`: stability tolerance on max Re(lambda), in units of the orbital rate.
     - `chunk`: grid points per vmapped batch.
     - `progress`: ``True`` for a line on stderr after each batch (points done of the valid
