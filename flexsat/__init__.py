@@ -61,6 +61,8 @@ if TYPE_CHECKING:  # what the lazy names below are, for type checkers and IDEs
     from ._physics._control import RateDamping as RateDamping
     from ._physics._control import TiltedDipole as TiltedDipole
     from ._physics._control import rate_damping as rate_damping
+    from ._physics._dynamics import AbstractLoad as AbstractLoad
+    from ._physics._dynamics import AbstractTorqueLaw as AbstractTorqueLaw
     from ._physics._dynamics import Load as Load
     from ._physics._dynamics import NoTorque as NoTorque
     from ._physics._dynamics import Params as Params
