@@ -61,6 +61,8 @@ if TYPE_CHECKING:  # what the lazy names below are, for type checkers and IDEs
     from ._physics._control import RateDamping as RateDamping
     from ._physics._control import TiltedDipole as TiltedDipole
     from ._physics._control import rate_damping as rate_damping
+    from ._physics._dynamics import AbstractLoad as AbstractLoad
+    from ._physics._dynamics import AbstractTorqueLaw as AbstractTorqueLaw
     from ._physics._dynamics import Load as Load
     from ._physics._dynamics import NoTorque as NoTorque
     from ._physics._dynamics import Params as Params
@@ -164,6 +166,8 @@ _PUBLIC: dict[str, tuple[str, str | None]] = {
     "RateDamping": ("._physics._control", "RateDamping"),
     "TiltedDipole": ("._physics._control", "TiltedDipole"),
     "rate_damping": ("._physics._control", "rate_damping"),
+    "AbstractLoad": ("._physics._dynamics", "AbstractLoad"),
+    "AbstractTorqueLaw": ("._physics._dynamics", "AbstractTorqueLaw"),
     "Load": ("._physics._dynamics", "Load"),
     "NoTorque": ("._physics._dynamics", "NoTorque"),
     "Params": ("._physics._dynamics", "Params"),

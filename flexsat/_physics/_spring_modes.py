@@ -1,6 +1,6 @@
 """Assumed-mode shapes of a boom whose root is a rotational spring (non-ideal attachment).
 
-Model (issue 5 item 1, ``root_springs``): the boom of ``_modes`` (length L, distributed mass m1,
+Model (``Booms.root_springs``): the boom of ``_modes`` (length L, distributed mass m1,
 bending stiffness EJ, tip mass m2, dimensionless arc length s = y / L in [0, 1]) is attached to
 the hub by a hinge with a rotational spring k_r (N m/rad) in the bending plane instead of being
 clamped. The transverse deflection stays w(s, t) = sum_a q_a(t) phi_a(s) with w(0) = 0, but the
@@ -210,11 +210,3 @@ def spring_mode_functions(mode_shape: str, n: int, mass_ratio, kappa, s, n_quad:
     gen_mass = phi_q**2 @ jnp.asarray(wq) + mu * phi_1**2
     scale = jnp.sqrt((1.0 + mu) / gen_mass)[:, None]
     return tuple(scale * f[:, :m] for f in raw)
-
-
-def spring_mode_roots(mode_shape: str, n: int, mass_ratio, kappa):
-    """lam_k of the root-spring beam families (``None`` for ``"polynomial"``)."""
-    if mode_shape == "polynomial":
-        return None
-    mu = mass_ratio if mode_shape == "clamped_free_tip" else jnp.zeros_like(mass_ratio)
-    return spring_roots(n, jnp.asarray(mu), jnp.asarray(kappa))

@@ -55,7 +55,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import as_float_array, check_range, concrete
-from ._dynamics import Load, State
+from ._dynamics import AbstractLoad, State
 from ._satellite import Satellite
 from ._sun import annual_sun_direction, illumination
 
@@ -120,7 +120,7 @@ specific_heat = 420.0           # c (J/kg/K), > 0, BeCu: only for the default ti
 """
 
 
-class ThermalBending(Load):
+class ThermalBending(AbstractLoad):
     """Solar thermal bending of both booms (module docstring), an optional ``Load`` with four
     auxiliary states: the thermal curvatures (1/m) [boom 1 in-plane, boom 1 out-of-plane,
     boom 2 in-plane, boom 2 out-of-plane]. Build it with ``thermal_bending``.
@@ -133,7 +133,7 @@ class ThermalBending(Load):
     - `conductivity`: k (W/m/K), > 0; `wall_thickness`: h (m), in (0, R]; `tube_radius`: R (m),
       > 0; `mean_temperature`: T_m (K), > 0.
     - `time_constant`: tau (s), > 0, the lag of the curvature behind the heating.
-    - `shadow_width`: w (m), > 0, of the smooth shadow boundary (``flexsat._sun``).
+    - `shadow_width`: w (m), > 0, of the smooth shadow boundary (``flexsat._physics._sun``).
     - `sun_direction`: (3,) ECI vector to the Sun, non-zero (``"inertial"`` model; normalised).
     - `day_of_year`: d0 in [0, 366], days since 1 January 0h UT at t = 0 (``"annual"`` model).
     The booms' EJ and mode shapes come from the ``Coefficients`` the load is evaluated with
