@@ -58,10 +58,6 @@ class PhysicalParameter:
             obj = getattr(obj, part)
         return obj
 
-    def where(self, model):
-        """The leaf of ``model`` (for ``eqx.tree_at``)."""
-        return self.get(model)
-
     def value(self, model):
         """The parameter's value in ``model``: its leaf, with an absent initial modal
         displacement or rate read as zeros (``modal_start``)."""
@@ -305,7 +301,7 @@ def set_parameters(model, values: dict, *, checked: bool = True):
     """
     if not checked:
         for name, value in values.items():
-            where = REGISTRY[name].where
+            where = REGISTRY[name].get
             if where(model) is None:
                 # an absent initial_q / initial_qdot: fill the None leaf
                 model = eqx.tree_at(where, model, value, is_leaf=lambda x: x is None)

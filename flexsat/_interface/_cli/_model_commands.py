@@ -24,6 +24,7 @@ def _simulate(args) -> int:
     from .. import _config
     from .. import _io as io
     from ..._numerics._simulate import simulate
+    from ..._physics._observables import max_tip_deflection_norm
 
     cfg = _config.load_config(args.config)
     out = Path(args.out)
@@ -49,7 +50,7 @@ def _simulate(args) -> int:
         f"steps        {traj.num_steps} ({cfg.solver}, rtol {cfg.rtol:g}, atol {cfg.atol:g})"
         + (f": {traj.stats}" if args.verbose and traj.stats else ""),
         f"max |pitch|  {np.degrees(np.abs(traj.pitch).max()):.4g} deg",
-        f"max |tip deflection| {np.abs(traj.tip_deflection).max():.4g} m",
+        f"max |tip deflection| {float(max_tip_deflection_norm(traj.tip_deflection).max()):.4g} m",
         f"wall time    {wall:.2f} s (compilation included)",
         f"results      {out}",
     ]

@@ -17,8 +17,10 @@ chunk size. Each sample gives:
   satellite tumbled), `num_steps`, `t_reached` (s, the last save reached);
 - `result` (``RESULT_CODES``; 0 success) and `failure` (the reason, "" on success): a sample whose
   integration fails, or whose drawn parameters are out of range, is recorded and the run goes on;
-- optionally a coarse time series (`pointing_error`, `pitch`, `yaw`, `roll`, `tip_deflection`)
-  on ``series_saves`` of the solver's save times.
+- optionally a coarse time series (`pointing_error`, `pitch`, `yaw`, `roll`,
+  `max_tip_deflection_norm`: the larger boom's tip displacement at each save, m) on
+  ``series_saves`` of the solver's save times; `tip_deflection`, its old name, is written too
+  for one release (and read as the new name from older stores).
 
 Summaries are computed on the ``[simulation]`` save grid (``saves`` points), inside the compiled
 program, so only the summaries and the coarse series leave it.

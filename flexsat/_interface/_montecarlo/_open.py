@@ -8,6 +8,7 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+from ..._studies._montecarlo_kernel import DEPRECATED_SERIES
 from .. import _store
 from .._messages import failure_text
 from ._layout import _START_OVER, _chunk_list
@@ -92,6 +93,9 @@ def open_monte_carlo(store: str | Path):
         raise ValueError(f"store {path}: cannot be read ({failure_text(err)})") from None
     except Exception as err:  # noqa: BLE001  (zarr, numcodecs, xarray: any error is one line)
         raise ValueError(f"store {path}: cannot be read ({failure_text(err)})") from None
+    for old, new in DEPRECATED_SERIES.items():  # a store written before the series' new name
+        if new not in ds and old in ds and ds[old].dims == ("sample", "time"):
+            ds[new] = ds[old]
     ds.attrs["chunks_done"] = n_done
     ds.attrs["complete"] = int(n_done == int(ds.attrs["n_chunks"]))
     return ds
