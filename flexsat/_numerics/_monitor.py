@@ -1,7 +1,7 @@
 """Watching a long integration from the host: the step budget and the share of the run done.
 
 ``simulate`` integrates in segments of a thousand steps or so, each a call of one compiled
-program (``_simulate._segment``) that resumes where the last stopped. Between two segments the
+program (``_segments._segment``) that resumes where the last stopped. Between two segments the
 host, a ``HostMonitor``,
 
 - projects the run's step count from its recent rate of steps per true anomaly (on an elliptic

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import time
 import warnings
 
 import diffrax
@@ -24,25 +23,21 @@ from .._physics._attitude import nominal_dcm
 from .._physics._checks import check_range, require_x64
 from .._physics._coefficients import Coefficients, coefficients
 from .._physics._dynamics import (
-    Params,
     inertia_tensor,
     jacobi_integral,
-    loads_initial_aux,
     mass_matrix,
-    schur_complement,
     split_state,
-    torque_law_or_none,
     vector_field,
 )
-from .._physics._initial import InitialConditions, initial_state
+from .._physics._initial import InitialConditions
 from .._physics._observables import state_observables
 from .._physics._orbit import Orbit
 from .._physics._satellite import Satellite
-from ._diffrax_private import WrapTerm, resumable
-from ._exponential import linear_part
 from ._exports import exported
 from ._monitor import BudgetError, HostMonitor
+from ._problem import MODEL_MARGIN, _out_of_range_event, _problem, _start_margin
 from ._progress import reporter
+from ._segments import _integrate_in_segments
 from ._settings import EXPONENTIAL_SOLVERS, SolverSettings, resolve_settings, run_length_s
 
 
@@ -102,34 +97,6 @@ def solve_with_error_ratio(
     return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), None, per_sample)
 
 
-def _problem(sat, orbit, ic, settings: SolverSettings, torque_law, loads, fused=False):
-    """The pieces of one integration: its arguments, start, linear part and range event."""
-    coeffs = coefficients(sat)
-    params = Params(coeffs, orbit, torque_law_or_none(torque_law), loads)
-    aux0 = loads_initial_aux(loads, coeffs, orbit)
-    y0 = jnp.concatenate([initial_state(sat, orbit, ic), aux0])
-    linear = None
-    if settings.solver in EXPONENTIAL_SOLVERS:
-        # The linear part about the nominal attitude, undeformed booms at rest.
-        nominal = initial_state(sat, orbit, InitialConditions(orientation=ic.orientation))
-        linear = linear_part(vector_field, 0.0, jnp.concatenate([nominal, aux0]), params, fused)
-    minors0 = _leading_minors(schur_complement(coeffs, jnp.zeros(coeffs.n_coordinates)))
-    return params, y0, linear, minors0
-
-
-def _out_of_range_event(params, minors0):
-    def out_of_range(t, y, args, **kwargs):
-        # Stop before the second-order model's mass matrix stops being positive definite
-        # (deformation too large for it) or the state stops being finite; ``simulate`` explains
-        # which.
-        coeffs = params.coeffs
-        q = y[7 : 7 + coeffs.n_coordinates]
-        margin = _model_margin(coeffs, q, minors0)
-        return (margin < MODEL_MARGIN) | ~jnp.all(jnp.isfinite(y))
-
-    return diffrax.Event(out_of_range)
-
-
 @eqx.filter_jit
 def _solve(
     sat,
@@ -164,160 +131,6 @@ def _solve(
     )
     ratio = sol.solver_state[1] if linear is not None else jnp.nan
     return sol.ys, sol.result, sol.stats["num_steps"], ratio
-
-
-# ``simulate`` integrates in segments of at most this many steps, each a call of one compiled
-# program that resumes exactly where the last stopped (solver, controller and jump states, the
-# step it was about to take). Between segments the host updates the progress bar, projects the
-# step budget and lets Python's signal handlers run (a Ctrl-C stops the run within a segment,
-# tens of milliseconds); the program has no host callback, so the persistent compilation cache
-# can keep it.
-SEGMENT_STEPS = 1000
-
-
-def _controller(settings: SolverSettings):
-    return resumable(settings.stepsize_controller())
-
-
-@eqx.filter_jit
-def _start_segments(sat, orbit, ic, t1, settings: SolverSettings, torque_law, loads):
-    """Everything the segments share, and the state of the first: `(params, linear, minors0,
-    y0, state)`; `state` = (solver state, controller state, made_jump)."""
-    params, y0, linear, minors0 = _problem(sat, orbit, ic, settings, torque_law, loads)
-    # As ``diffeqsolve`` initialises: the term wrapped for the direction of time (the first
-    # step's selection differs without it), so that a run in segments takes ``solve``'s steps.
-    term = WrapTerm(diffrax.ODETerm(vector_field), jnp.asarray(1))
-    solver = settings.diffrax_solver(linear)
-    dt0 = t1 / settings.fixed_steps if settings.fixed_steps else None
-    tnext, controller_state = _controller(settings).init(
-        term, 0.0, t1, y0, dt0, params, solver.func, solver.error_order(term)
-    )
-    solver_state = solver.init(term, 0.0, jnp.minimum(tnext, t1), y0, params)
-    return params, linear, minors0, y0, (solver_state, controller_state, jnp.asarray(False))
-
-
-@eqx.filter_jit
-def _segment(params, linear, minors0, ts, settings: SolverSettings, t0, y0, state, steps: int):
-    """At most `steps` steps from (`t0`, `y0`, `state`) towards ``ts[-1]``: the saves reached
-    (the others ``inf``; those before `t0` are not meaningful), the time and state reached,
-    the next state, the result code and the step counts."""
-    solver_state, controller_state, made_jump = state
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(vector_field),
-        settings.diffrax_solver(linear),
-        t0=t0,
-        t1=ts[-1],
-        dt0=controller_state[1] - t0,
-        y0=y0,
-        args=params,
-        # Every accepted step is saved too (at most `steps` states): the last is where the
-        # next segment starts (a save at ``t1`` is not made when `steps` run out).
-        saveat=diffrax.SaveAt(
-            subs=[diffrax.SubSaveAt(ts=jnp.maximum(ts, t0)), diffrax.SubSaveAt(steps=True)],
-            solver_state=True,
-            controller_state=True,
-            made_jump=True,
-        ),
-        stepsize_controller=_controller(settings),
-        max_steps=steps,
-        throw=False,
-        event=_out_of_range_event(params, minors0),
-        solver_state=solver_state,
-        controller_state=controller_state,
-        made_jump=made_jump,
-    )
-    state = (sol.solver_state, sol.controller_state, sol.made_jump)
-    accepted = sol.stats["num_accepted_steps"]
-    counts = jnp.stack([sol.stats["num_steps"], accepted, sol.stats["num_rejected_steps"]])
-    last = jnp.maximum(accepted - 1, 0)
-    t1 = jnp.where(accepted > 0, sol.ts[1][last], t0)
-    y1 = jnp.where(accepted > 0, sol.ys[1][last], y0)
-    return sol.ys[0], t1, y1, state, sol.result, counts
-
-
-def _segment_sizes(budget: int, fixed: bool):
-    """The static step counts of the segments of a run with this step budget: equal ones of at
-    most ``SEGMENT_STEPS`` (an adaptive run's last may be shorter, so that the budget is kept
-    to the step; a fixed-step run ends by itself within its budget)."""
-    if fixed:
-        n = -(-budget // SEGMENT_STEPS)
-        size = -(-budget // n)
-        return [size] * n
-    size = min(SEGMENT_STEPS, budget)
-    sizes = [size] * (budget // size)
-    if budget % size:
-        sizes.append(budget % size)
-    return sizes
-
-
-def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host):
-    """``_solve``'s `(ys, result, counts)` for ``simulate``, one segment at a time, `host`
-    (``HostMonitor``) called between segments."""
-    duration = float(ts[-1])
-    fixed = bool(settings.fixed_steps)
-    budget = settings.fixed_steps + 1 if fixed else settings.max_steps
-    # The duration as an array: a Python float would be a static argument of the jitted start
-    # (a new compile for every run length).
-    params, linear, minors0, y, state = _start_segments(
-        sat, orbit, ic, jnp.asarray(duration, float), settings, torque_law, loads
-    )
-    # Leaves the jitted start returns as Python constants (made_jump) become arrays, as the
-    # segments return them: the first segment then shares the others' compiled program.
-    state = jax.tree_util.tree_map(jnp.asarray, state)
-    ts_dev = jnp.asarray(ts, float)
-    ys = np.full((len(ts), y.shape[0]), np.inf)
-    counts = np.zeros(3, np.int64)
-    t, done = jnp.asarray(0.0, float), 0  # not weakly typed: the next segments get the same
-    result = diffrax.RESULTS.max_steps_reached
-    report, start = host.report, time.perf_counter()
-    if report is not None:
-        report.stage("compiling")
-    for k, size in enumerate(_segment_sizes(budget, fixed)):
-        seg_ys, t, y, state, result, seg_counts = _segment(
-            params, linear, minors0, ts_dev, settings, t, y, state, size
-        )
-        t_reached = float(t)
-        if report is not None and k == 0:
-            report.stage(None)
-            report.note(
-                "compiled (or loaded) and started the integration in "
-                f"{time.perf_counter() - start:.1f} s"
-            )
-        counts += np.asarray(seg_counts)
-        reached = int(np.searchsorted(ts, t_reached, side="right"))
-        if result == diffrax.RESULTS.successful:
-            reached = len(ts)
-        ys[done:reached] = np.asarray(seg_ys)[done:reached]
-        done = reached
-        host.check(t_reached / duration, int(counts[0]))
-        if result != diffrax.RESULTS.max_steps_reached:
-            break
-    return ys, result, counts
-
-
-# The model is judged out of its range where a leading minor of the Schur complement falls
-# below this share of its value for undeformed booms.
-MODEL_MARGIN = 1e-6
-
-
-def _leading_minors(s):
-    """The three leading principal minors of a 3x3 matrix."""
-    return jnp.stack([s[0, 0], s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0], s[0] @ jnp.cross(s[1], s[2])])
-
-
-def _model_margin(coeffs: Coefficients, q, minors0):
-    """How far M(q) is from losing positive definiteness: the smallest leading principal minor of
-    the attitude Schur complement S(q) = Theta - G A^-1 G^T relative to its value at q = 0
-    (`minors0`). M(q) is positive definite iff S(q) is (A is), iff all three minors are > 0
-    (Sylvester's criterion): the determinant alone can be positive with two negative
-    eigenvalues, far outside the model's range."""
-    return jnp.min(_leading_minors(schur_complement(coeffs, q)) / minors0)
-
-
-@jax.jit
-def _start_margin(coeffs: Coefficients, q):
-    zeros = jnp.zeros_like(q)
-    return _model_margin(coeffs, q, _leading_minors(schur_complement(coeffs, zeros)))
 
 
 @functools.partial(jax.jit, static_argnums=(3, 4))

@@ -22,7 +22,7 @@ from helpers import no_integration
 
 import flexsat as fs
 from flexsat import config
-from flexsat._numerics._simulate import _leading_minors, _model_margin
+from flexsat._numerics._problem import _leading_minors, _model_margin
 from flexsat._physics._dynamics import schur_complement
 
 

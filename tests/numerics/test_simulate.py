@@ -241,7 +241,7 @@ def test_runs_of_other_lengths_reuse_the_compiled_segments():
     # and the segments after the first, must call the programs already compiled (the run length
     # is traced, not static; the first segment's state has the later ones' types).
     from flexsat import config
-    from flexsat._numerics import _simulate
+    from flexsat._numerics import _segments as _simulate
 
     cfg = config.load_config(None)
     fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=0.5, saves=11)
@@ -262,7 +262,7 @@ def test_segmented_simulate_takes_the_steps_of_one_solve():
     # the segments must continue the one integration exactly: the same steps, bit for bit, as
     # one diffrax solve over the whole run.
     from flexsat import config
-    from flexsat._numerics import _simulate
+    from flexsat._numerics import _segments as _simulate
 
     cfg = config.load_config(None)
     traj = fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=6, saves=31)

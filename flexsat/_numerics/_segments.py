@@ -1,0 +1,150 @@
+"""``simulate``'s integration in segments: each a call of one compiled program that resumes exactly
+where the last stopped, with the host (``_monitor.HostMonitor``) between segments.
+"""
+
+from __future__ import annotations
+
+import time
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._physics._dynamics import vector_field
+from ._diffrax_private import WrapTerm, resumable
+from ._problem import _out_of_range_event, _problem
+from ._settings import SolverSettings
+
+
+# ``simulate`` integrates in segments of at most this many steps, each a call of one compiled
+# program that resumes exactly where the last stopped (solver, controller and jump states, the
+# step it was about to take). Between segments the host updates the progress bar, projects the
+# step budget and lets Python's signal handlers run (a Ctrl-C stops the run within a segment,
+# tens of milliseconds); the program has no host callback, so the persistent compilation cache
+# can keep it.
+SEGMENT_STEPS = 1000
+
+
+def _controller(settings: SolverSettings):
+    return resumable(settings.stepsize_controller())
+
+
+@eqx.filter_jit
+def _start_segments(sat, orbit, ic, t1, settings: SolverSettings, torque_law, loads):
+    """Everything the segments share, and the state of the first: `(params, linear, minors0,
+    y0, state)`; `state` = (solver state, controller state, made_jump)."""
+    params, y0, linear, minors0 = _problem(sat, orbit, ic, settings, torque_law, loads)
+    # As ``diffeqsolve`` initialises: the term wrapped for the direction of time (the first
+    # step's selection differs without it), so that a run in segments takes ``solve``'s steps.
+    term = WrapTerm(diffrax.ODETerm(vector_field), jnp.asarray(1))
+    solver = settings.diffrax_solver(linear)
+    dt0 = t1 / settings.fixed_steps if settings.fixed_steps else None
+    tnext, controller_state = _controller(settings).init(
+        term, 0.0, t1, y0, dt0, params, solver.func, solver.error_order(term)
+    )
+    solver_state = solver.init(term, 0.0, jnp.minimum(tnext, t1), y0, params)
+    return params, linear, minors0, y0, (solver_state, controller_state, jnp.asarray(False))
+
+
+@eqx.filter_jit
+def _segment(params, linear, minors0, ts, settings: SolverSettings, t0, y0, state, steps: int):
+    """At most `steps` steps from (`t0`, `y0`, `state`) towards ``ts[-1]``: the saves reached
+    (the others ``inf``; those before `t0` are not meaningful), the time and state reached,
+    the next state, the result code and the step counts."""
+    solver_state, controller_state, made_jump = state
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(vector_field),
+        settings.diffrax_solver(linear),
+        t0=t0,
+        t1=ts[-1],
+        dt0=controller_state[1] - t0,
+        y0=y0,
+        args=params,
+        # Every accepted step is saved too (at most `steps` states): the last is where the
+        # next segment starts (a save at ``t1`` is not made when `steps` run out).
+        saveat=diffrax.SaveAt(
+            subs=[diffrax.SubSaveAt(ts=jnp.maximum(ts, t0)), diffrax.SubSaveAt(steps=True)],
+            solver_state=True,
+            controller_state=True,
+            made_jump=True,
+        ),
+        stepsize_controller=_controller(settings),
+        max_steps=steps,
+        throw=False,
+        event=_out_of_range_event(params, minors0),
+        solver_state=solver_state,
+        controller_state=controller_state,
+        made_jump=made_jump,
+    )
+    state = (sol.solver_state, sol.controller_state, sol.made_jump)
+    accepted = sol.stats["num_accepted_steps"]
+    counts = jnp.stack([sol.stats["num_steps"], accepted, sol.stats["num_rejected_steps"]])
+    last = jnp.maximum(accepted - 1, 0)
+    t1 = jnp.where(accepted > 0, sol.ts[1][last], t0)
+    y1 = jnp.where(accepted > 0, sol.ys[1][last], y0)
+    return sol.ys[0], t1, y1, state, sol.result, counts
+
+
+def _segment_sizes(budget: int, fixed: bool):
+    """The static step counts of the segments of a run with this step budget: equal ones of at
+    most ``SEGMENT_STEPS`` (an adaptive run's last may be shorter, so that the budget is kept
+    to the step; a fixed-step run ends by itself within its budget)."""
+    if fixed:
+        n = -(-budget // SEGMENT_STEPS)
+        size = -(-budget // n)
+        return [size] * n
+    size = min(SEGMENT_STEPS, budget)
+    sizes = [size] * (budget // size)
+    if budget % size:
+        sizes.append(budget % size)
+    return sizes
+
+
+def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host):
+    """``_solve``'s `(ys, result, counts)` for ``simulate``, one segment at a time, `host`
+    (``HostMonitor``) called between segments."""
+    duration = float(ts[-1])
+    fixed = bool(settings.fixed_steps)
+    budget = settings.fixed_steps + 1 if fixed else settings.max_steps
+    # The duration as an array: a Python float would be a static argument of the jitted start
+    # (a new compile for every run length).
+    params, linear, minors0, y, state = _start_segments(
+        sat, orbit, ic, jnp.asarray(duration, float), settings, torque_law, loads
+    )
+    # Leaves the jitted start returns as Python constants (made_jump) become arrays, as the
+    # segments return them: the first segment then shares the others' compiled program.
+    state = jax.tree_util.tree_map(jnp.asarray, state)
+    ts_dev = jnp.asarray(ts, float)
+    ys = np.full((len(ts), y.shape[0]), np.inf)
+    counts = np.zeros(3, np.int64)
+    t, done = jnp.asarray(0.0, float), 0  # not weakly typed: the next segments get the same
+    result = diffrax.RESULTS.max_steps_reached
+    report, start = host.report, time.perf_counter()
+    if report is not None:
+        report.stage("compiling")
+    for k, size in enumerate(_segment_sizes(budget, fixed)):
+        seg_ys, t, y, state, result, seg_counts = _segment(
+            params, linear, minors0, ts_dev, settings, t, y, state, size
+        )
+        t_reached = float(t)
+        if report is not None and k == 0:
+            report.stage(None)
+            report.note(
+                "compiled (or loaded) and started the integration in "
+                f"{time.perf_counter() - start:.1f} s"
+            )
+        counts += np.asarray(seg_counts)
+        reached = int(np.searchsorted(ts, t_reached, side="right"))
+        if result == diffrax.RESULTS.successful:
+            reached = len(ts)
+        ys[done:reached] = np.asarray(seg_ys)[done:reached]
+        done = reached
+        host.check(t_reached / duration, int(counts[0]))
+        if result != diffrax.RESULTS.max_steps_reached:
+            break
+    return ys, result, counts
+
+
+__all__ = ["SEGMENT_STEPS"]
