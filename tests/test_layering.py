@@ -198,3 +198,17 @@ def test_no_source_file_is_over_600_lines():
         if (n := len(p.read_text(encoding="utf-8").splitlines())) > 600
     }
     assert long == {}
+
+
+def test_the_architecture_page_lists_every_module():
+    """docs/architecture.md has a line for every module of the package (by its file name, under
+    its layer's heading or in the layer table)."""
+    page = (Path(__file__).parents[1] / "docs" / "architecture.md").read_text(encoding="utf-8")
+    missing = [
+        str(p.relative_to(PACKAGE))
+        for p in sorted(PACKAGE.rglob("*.py"))
+        if p.name != "__init__.py" and f"`{p.name}`" not in page and f"{p.name}" not in page
+    ]
+    assert missing == []
+    for folder in ("_physics/", "_numerics/", "_studies/", "_interface/", "_montecarlo/", "_cli/"):
+        assert f"{folder}`" in page or f"`{folder}" in page, folder
