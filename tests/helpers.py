@@ -106,3 +106,37 @@ def no_integration():
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(_simulate, "_integrate_in_segments", refuse)
         yield
+
+
+# Runs the command line in a fresh interpreter for each argument list of argv[1] (JSON) and fails
+# if JAX or equinox was imported (a SystemExit of --help ends each one).
+_NO_JAX_SCRIPT = """
+import json, sys
+from flexsat.cli import main
+for argv in json.loads(sys.argv[1]):
+    try:
+        main(argv)
+    except SystemExit:
+        pass
+    assert "jax" not in sys.modules, argv
+    assert "equinox" not in sys.modules, argv
+print("no jax", file=sys.stderr)
+"""
+
+
+def run_without_jax(argvs, env):
+    """Run ``flexsat.cli.main`` on each of `argvs` in one new process, checking after each that
+    neither JAX nor equinox was imported. **Returns:** the ``CompletedProcess`` (stdout and
+    stderr captured; stderr ends with ``no jax`` when every check held)."""
+    import json
+    import subprocess
+    import sys
+
+    return subprocess.run(  # noqa: S603
+        [sys.executable, "-c", _NO_JAX_SCRIPT, json.dumps([list(a) for a in argvs])],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+        check=False,
+    )

@@ -13,9 +13,9 @@ import argparse
 import inspect
 import os
 import re
-import subprocess
-import sys
 from pathlib import Path
+
+from helpers import run_without_jax
 
 from flexsat._interface._cli._parser import _parser
 
@@ -174,31 +174,10 @@ def test_the_help_is_the_same_shown_twice():
     assert p.format_help() == p.format_help()
 
 
-_NO_JAX = """
-import sys
-from flexsat.cli import main
-for argv in [["--help"]] + [[name, "--help"] for name in sys.argv[1:]]:
-    try:
-        main(argv)
-    except SystemExit:
-        pass
-    assert "jax" not in sys.modules, argv
-    assert "equinox" not in sys.modules, argv
-print("no jax", file=sys.stderr)
-"""
-
-
 def test_no_help_screen_imports_jax():
     env = {k: v for k, v in os.environ.items() if not k.startswith(("FLEXSAT_", "EQX_"))}
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    proc = subprocess.run(  # noqa: S603
-        [sys.executable, "-c", _NO_JAX, *COMMANDS],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=120,
-        check=False,
-    )
+    proc = run_without_jax([["--help"]] + [[name, "--help"] for name in COMMANDS], env)
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr.strip().endswith("no jax")
     assert proc.stdout.count("\nexamples:\n") == len(COMMANDS)

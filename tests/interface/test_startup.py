@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers import run_without_jax
+
 from flexsat._interface import _cache
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,20 +30,6 @@ modes = 1
 orbits = 0.02
 saves = 5
 """
-
-_NO_JAX = """
-import sys
-from flexsat.cli import main
-for argv in (["--help"], ["--version"], ["config"], ["config", "--default"]):
-    try:
-        main(argv)
-    except SystemExit:
-        pass
-    assert "jax" not in sys.modules, argv
-    assert "equinox" not in sys.modules, argv
-print("no jax", file=sys.stderr)
-"""
-
 
 def _env(**extra) -> dict:
     env = {k: v for k, v in os.environ.items() if not k.startswith(("FLEXSAT_", "EQX_"))}
@@ -63,9 +51,8 @@ def _flexsat(*args, env, cwd):
 
 
 def test_help_version_and_config_do_not_import_jax():
-    proc = subprocess.run(  # noqa: S603
-        [sys.executable, "-c", _NO_JAX], capture_output=True, text=True, env=_env(), timeout=120
-    )
+    argvs = (["--help"], ["--version"], ["config"], ["config", "--default"])
+    proc = run_without_jax(argvs, _env())
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr.strip().endswith("no jax")
     assert "[simulation]" in proc.stdout and "flexsat 0" in proc.stdout
