@@ -129,7 +129,7 @@ def parse_config(data: dict) -> Config:
     check_integers(data)
     montecarlo = None
     if isinstance(data, dict) and "montecarlo" in data:
-        # The optional [montecarlo] table is parsed on its own (flexsat._sampling).
+        # The optional [montecarlo] table is parsed on its own (flexsat._studies._sampling).
         data = dict(data)
         montecarlo = parse_montecarlo(data.pop("montecarlo"))
     raw = merge(data)

@@ -15,7 +15,7 @@ Layout of a results dataset (dimension ``time``; SI units, radians):
   an integral; `true_anomaly` (time) (rad);
 - `boom_root`, `boom_axis`, `boom_inplane` (boom, body_axis): the undeformed boom geometry;
 - `thermal_curvature` (time, boom, bending_plane) (1/m), only with a ``[thermal]`` table: the
-  booms' thermal curvatures (``flexsat._thermal``);
+  booms' thermal curvatures (``flexsat._physics._thermal``);
 - `position_eci`, `velocity_eci` (time, eci_axis): the centre of mass on its Keplerian orbit in
   the Earth-centred inertial frame of the orbit elements (m, m/s; attribute `inertial_frame`);
 - `quaternion_eci` (time, quaternion_component): scalar first, ECI frame to body (the same
