@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import os
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -28,7 +30,15 @@ from .._numerics._settings import SolverSettings, run_length_s
 from .._physics._initial import InitialConditions, initial_state
 from .._physics._orbit import Orbit
 from .._physics._satellite import Booms, Hub, Satellite
-from ._schema import DEFAULT_TOML, DESIGN_TOML_EXAMPLE, check_integers, merge, model_tables
+from ._schema import (
+    DEFAULT_TOML,
+    DESIGN_TOML_EXAMPLE,
+    MAX_NESTING,
+    check_integers,
+    check_nesting,
+    merge,
+    model_tables,
+)
 from .._studies._sampling import MonteCarloSettings, parse_montecarlo
 
 
@@ -126,6 +136,7 @@ def parse_config(data: dict) -> Config:
     tables or keys, values of the wrong type, length or range, non-finite numbers and integers
     beyond 64 bits.
     """
+    check_nesting(data)
     check_integers(data)
     montecarlo = None
     if isinstance(data, dict) and "montecarlo" in data:
@@ -193,23 +204,61 @@ def load_config(path: str | Path | None = None) -> Config:
     """Read a TOML configuration file (``None``: the built-in default, ``DEFAULT_TOML``).
 
     **Raises:** ``FileNotFoundError`` if the file does not exist, ``IsADirectoryError`` if the
-    path is a directory (both ``OSError``); ``ValueError`` (one line) for invalid TOML or invalid
+    path is a directory (both ``OSError``); ``ValueError`` (one line) for a path that is not a
+    regular file (a named pipe, a device, a socket: refused without opening it, which could
+    block), invalid TOML, arrays or tables nested more than ``MAX_NESTING`` deep, or invalid
     values (non-finite numbers included).
     """
     if path is None:
         return parse_config(tomllib.loads(DEFAULT_TOML))
     path = Path(path)
-    if path.is_dir():
-        raise IsADirectoryError(f"{path}: is a directory, not a TOML file")
-    if not path.is_file():
-        raise FileNotFoundError(f"config file not found: {path}")
+    text = _read_regular_file(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"{path}: invalid TOML: {err}") from None
+    except RecursionError:
+        # tomllib parses nested arrays and inline tables recursively: ~500 levels (1 KB of
+        # brackets) exhaust Python's stack, far beyond MAX_NESTING (_schema.check_nesting).
+        raise ValueError(
+            f"{path}: arrays or tables nested too deeply (more than {MAX_NESTING} levels)"
+        ) from None
+    return parse_config(data)
+
+
+_FILE_KINDS = (
+    (stat.S_ISFIFO, "a named pipe, FIFO"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _read_regular_file(path: Path) -> str:
+    """The UTF-8 text of the regular file `path`, judged by ``os.stat`` before opening it (a
+    named pipe would block the open until a writer came) and again by ``fstat`` once open,
+    without blocking (the path may have been replaced in between)."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise FileNotFoundError(f"config file not found: {path}") from None
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(f"{path}: is a directory, not a TOML file")
+    _refuse_irregular(path, mode)
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    with os.fdopen(fd, "rb") as fh:
+        _refuse_irregular(path, os.fstat(fh.fileno()).st_mode)
+        data = fh.read()
+    try:
+        return data.decode("utf-8")
     except UnicodeDecodeError as err:
         raise ValueError(f"{path}: not a UTF-8 text file: {err}") from None
-    return parse_config(data)
+
+
+def _refuse_irregular(path: Path, mode: int) -> None:
+    if not stat.S_ISREG(mode):
+        what = next((name for test, name in _FILE_KINDS if test(mode)), "a special file")
+        raise ValueError(f"{path}: not a regular file ({what}); give a TOML file")
 
 
 def _floats(x) -> float | list[float]:

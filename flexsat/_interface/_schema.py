@@ -245,6 +245,29 @@ def check_integers(data, name: str = "config") -> None:
 
 _INT64 = -(2**63)
 
+# A valid configuration's values go at most 5 levels deep (montecarlo.dispersions.booms.inertia =
+# {mean = [...]} unquoted); 32 leaves room and stays far below Python's recursion limit (1000),
+# which the recursive checks below and tomllib itself would otherwise meet.
+MAX_NESTING = 32
+
+
+def check_nesting(data) -> None:
+    """Refuse tables and arrays nested more than ``MAX_NESTING`` deep (walked without
+    recursion, so any depth is measured).
+
+    **Raises:** ``ValueError`` saying so.
+    """
+    stack = [(data, 0)]
+    while stack:
+        value, depth = stack.pop()
+        if isinstance(value, (dict, list)):
+            if depth >= MAX_NESTING:
+                raise ValueError(
+                    f"config: arrays or tables nested too deeply (more than {MAX_NESTING} levels)"
+                )
+            items = value.values() if isinstance(value, dict) else value
+            stack.extend((v, depth + 1) for v in items)
+
 
 def merge(data: dict) -> dict[str, dict[str, Any]]:
     """Defaults overlaid with ``data``, after checking table and key names and TOML types."""

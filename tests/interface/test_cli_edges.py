@@ -1,0 +1,83 @@
+"""Edge cases of the command line's inputs and outputs: each refused in one line, exit status 2.
+
+A configuration nested deeper than any needs (tomllib reads nesting recursively), a path that is
+not a regular file (a named pipe would block the open), an output inside an input store, an
+absurd sample count. All are refused before any compilation, so these tests compile nothing.
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from flexsat.cli import main
+from flexsat.config import parse_config
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _one_error_line(stderr: str) -> str:
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr[-2000:]
+    assert lines[0].startswith("flexsat: error: "), stderr[-2000:]
+    assert "Traceback" not in stderr
+    return lines[0]
+
+
+DEEP = {
+    "arrays": "a = " + "[" * 500 + "]" * 500 + "\n",
+    "inline tables": "a = " + "{b = " * 500 + "1" + "}" * 500 + "\n",
+    # Shallow enough for tomllib, too deep for any configuration: refused by the depth check.
+    "40 arrays": "[booms]\nlength = " + "[" * 40 + "1.0" + "]" * 40 + "\n",
+}
+
+
+@pytest.mark.parametrize("command", ["config", "simulate", "modes"])
+@pytest.mark.parametrize("text", DEEP.values(), ids=DEEP.keys())
+def test_a_deeply_nested_config_is_one_line_and_exit_2(tmp_path, capsys, command, text):
+    path = tmp_path / "deep.toml"
+    path.write_text(text)
+    assert main([command, str(path)]) == 2
+    captured = capsys.readouterr()
+    line = _one_error_line(captured.err)
+    assert "nested too deeply" in line
+    assert captured.out == ""
+
+
+def test_parse_config_measures_any_depth_without_recursion():
+    data: dict = {}
+    inner = data
+    for _ in range(100_000):  # far beyond Python's recursion limit
+        inner["a"] = {}
+        inner = inner["a"]
+    with pytest.raises(ValueError, match="nested too deeply"):
+        parse_config(data)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes on this platform")
+def test_a_named_pipe_as_config_is_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    # Opening a FIFO for reading blocks until a writer comes: the timeout catches a hang.
+    proc = subprocess.run(
+        [sys.executable, "-m", "flexsat", "config", str(fifo)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2
+    line = _one_error_line(proc.stderr)
+    assert "pipe.toml" in line and "not a regular file" in line and "named pipe" in line
+    assert "not found" not in line
+
+
+@pytest.mark.skipif(not Path("/dev/null").exists(), reason="no /dev/null")
+def test_a_device_as_config_is_not_reported_missing(capsys):
+    assert main(["config", "/dev/null"]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert "not a regular file (a character device)" in line
