@@ -9,7 +9,8 @@ on any error or interruption that Python sees.
 
 ``check_outputs`` refuses, before any computation, output paths that cannot work: a folder that
 does not exist or is not writable, a path that is a directory, an output that is one of the
-inputs (the configuration, a data file) or another output of the same command.
+inputs (the configuration, a data file), lies inside an input directory (a Monte Carlo store) or
+is another output of the same command.
 """
 
 from __future__ import annotations
@@ -132,6 +133,31 @@ def _same(a: Path, b: Path) -> bool:
     return a.resolve() == b.resolve()
 
 
+def _inside(path: Path, folder: Path) -> bool:
+    """Whether `path` lies inside the directory `folder` (symbolic links followed)."""
+    if not folder.is_dir():
+        return False
+    try:
+        return path.resolve().is_relative_to(folder.resolve())
+    except (OSError, RuntimeError):  # a symbolic-link loop: judged by the names alone
+        return path.absolute().is_relative_to(folder.absolute())
+
+
+def check_inputs_outside(store: str | Path, inputs: dict[str, str | Path | None]) -> None:
+    """Refuse inputs inside the directory `store` that the command is about to remove and
+    create again (``montecarlo --overwrite``), which would lose them.
+
+    **Raises:** ``ValueError`` naming the input and the store.
+    """
+    store = Path(store)
+    for name, value in inputs.items():
+        if value is not None and _inside(Path(value), store):
+            raise ValueError(
+                f"--out {store}: holds the {name} {value} this command reads, and --overwrite "
+                "would remove it; move the file out of the store"
+            )
+
+
 def check_outputs(
     outputs: dict[str, str | Path | None], inputs: dict[str, str | Path | None] | None = None
 ) -> None:
@@ -140,10 +166,12 @@ def check_outputs(
     **Arguments:**
 
     - `outputs`: option name (``"--out"``) -> the path it writes (None: not written).
-    - `inputs`: option name (``"config"``) -> a file the command reads (None: none).
+    - `inputs`: option name (``"config"``) -> a file or a directory (a Monte Carlo store) the
+      command reads (None: none).
 
-    **Raises:** ``ValueError`` if an output is a directory, is one of the inputs or another
-    output; ``FileNotFoundError`` if its folder does not exist; ``PermissionError`` if the folder
+    **Raises:** ``ValueError`` if an output is a directory, is one of the inputs, lies inside
+    an input directory (``report STORE --plot STORE/zarr.json`` would overwrite the store's
+    metadata), or is another output; ``FileNotFoundError`` if its folder does not exist; ``PermissionError`` if the folder
     is not writable (or the file exists and is not).
     """
     seen: dict[str, Path] = {}
@@ -160,6 +188,11 @@ def check_outputs(
         for name, other in ins.items():
             if _same(path, other):
                 raise ValueError(f"{option} {path}: is the {name} this command reads")
+            if _inside(path, other):
+                raise ValueError(
+                    f"{option} {path}: lies inside the {name} {other} this command reads; "
+                    "write it elsewhere"
+                )
         for name, other in seen.items():
             if _same(path, other):
                 raise ValueError(f"{option} {path}: is also the {name} file of this command")
@@ -179,6 +212,7 @@ def check_outputs(
 __all__ = [
     "abandon",
     "atomic_output",
+    "check_inputs_outside",
     "check_outputs",
     "register_temporary",
     "release_temporary",

@@ -81,3 +81,57 @@ def test_a_device_as_config_is_not_reported_missing(capsys):
     assert main(["config", "/dev/null"]) == 2
     line = _one_error_line(capsys.readouterr().err)
     assert "not a regular file (a character device)" in line
+
+
+def _fake_store(tmp_path: Path) -> Path:
+    store = tmp_path / "study.zarr"
+    store.mkdir()
+    (store / "zarr.json").write_text('{"zarr_format": 3, "node_type": "group"}')
+    return store
+
+
+def test_check_outputs_refuses_an_output_inside_an_input_directory(tmp_path):
+    from flexsat._interface._files import check_outputs
+
+    store = _fake_store(tmp_path)
+    with pytest.raises(ValueError, match=r"--plot .*zarr.json: lies inside the store .*study.zarr"):
+        check_outputs({"--plot": store / "zarr.json"}, {"store": store})
+    with pytest.raises(ValueError, match="lies inside the store"):
+        check_outputs({"--plot": store / "new.png"}, {"store": store})
+    # Through a symbolic link to the store, and with a path that is not normalised.
+    link = tmp_path / "link.zarr"
+    link.symlink_to(store, target_is_directory=True)
+    with pytest.raises(ValueError, match="lies inside the store"):
+        check_outputs({"--plot": link / "zarr.json"}, {"store": store})
+    with pytest.raises(ValueError, match="lies inside the store"):
+        check_outputs({"--plot": store / ".." / "study.zarr" / "x.png"}, {"store": store})
+    # Beside the store is fine (the default STORE.png), and so is a name that merely starts alike.
+    check_outputs({"--plot": tmp_path / "study.zarr.png"}, {"store": store})
+    (tmp_path / "study.zarr2").mkdir()
+    check_outputs({"--plot": tmp_path / "study.zarr2" / "s.png"}, {"store": store})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.zarr", "study.zarr", "study.zarr2"]
+    assert sorted(p.name for p in store.iterdir()) == ["zarr.json"]  # nothing written
+
+
+def test_report_refuses_a_plot_inside_its_store_and_writes_nothing(tmp_path, capsys):
+    store = _fake_store(tmp_path)
+    before = (store / "zarr.json").read_bytes()
+    inode = (store / "zarr.json").stat().st_ino
+    assert main(["report", str(store), "--plot", str(store / "zarr.json")]) == 2
+    captured = capsys.readouterr()
+    line = _one_error_line(captured.err)
+    assert "--plot" in line and "zarr.json" in line and "inside the store" in line, line
+    assert captured.out == ""
+    assert (store / "zarr.json").read_bytes() == before
+    assert (store / "zarr.json").stat().st_ino == inode
+    assert sorted(p.name for p in store.iterdir()) == ["zarr.json"]
+
+
+def test_montecarlo_overwrite_refuses_a_config_inside_its_store(tmp_path, capsys):
+    store = _fake_store(tmp_path)
+    config = store / "study.toml"
+    config.write_text("[montecarlo]\nsamples = 2\n")
+    assert main(["montecarlo", str(config), "--out", str(store), "--overwrite"]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert "study.toml" in line and "--overwrite" in line, line
+    assert config.exists() and (store / "zarr.json").exists()

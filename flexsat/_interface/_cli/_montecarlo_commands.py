@@ -11,7 +11,7 @@ import time
 import warnings
 from pathlib import Path
 
-from .._files import check_outputs
+from .._files import check_inputs_outside, check_outputs
 from .._messages import show_warning
 from ._exit_status import EXIT_OK
 from ._output import _wrote
@@ -31,6 +31,8 @@ def _montecarlo(args) -> int:
         raise ValueError(f"--out {store}: is a file, not a results store (a Zarr directory)")
     # The store is a folder: check that the folder it goes in exists and takes new files.
     check_outputs({"--out": store.parent / f".{store.name}.probe"})
+    if args.overwrite:
+        check_inputs_outside(store, {"config": args.config})
     if cfg.montecarlo is None:
         raise ValueError(f"{args.config}: a Monte Carlo run needs a [montecarlo] table")
     if args.workers is not None and args.scheduler is not None:
@@ -76,7 +78,7 @@ def _report(args) -> int:
     out = None
     if not args.no_plot:
         out = Path(args.plot) if args.plot else Path(str(Path(args.store)).rstrip("/") + ".png")
-        check_outputs({"--plot": out})
+        check_outputs({"--plot": out}, {"store": args.store})
     ds = open_monte_carlo(args.store)
     try:
         ds = ds.load()
