@@ -182,6 +182,7 @@ def config_reference() -> str:
     defaults["montecarlo"] = {k: d for k, (_, d) in _sampling._MC_KEYS.items()}
     int_min = dict(_schema._INT_MIN)
     int_min.update({f"montecarlo.{k}": v for k, v in _sampling._INT_MIN.items()})
+    int_max = {f"montecarlo.{k}": v for k, v in _sampling._INT_MAX.items()}
 
     out = [
         "# Configuration reference",
@@ -208,6 +209,8 @@ def config_reference() -> str:
             name = f"{table}.{key}"
             if name in int_min:
                 kind_text = f"integer >= {int_min[name]}"
+            if name in int_max:
+                kind_text += f", <= {int_max[name]:,}"
             if key in defaults.get(table, {}):
                 value = defaults[table][key]
                 default = _value(value)

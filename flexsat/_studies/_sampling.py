@@ -56,7 +56,7 @@ STEP_MODES = ("auto", "fixed", "adaptive")
 
 MONTECARLO_TOML_EXAMPLE = """\
 [montecarlo]                    # optional: `flexsat montecarlo` (a dispersion study)
-samples = 1000                  # number of samples (integer >= 1)
+samples = 1000                  # number of samples (integer >= 1, at most 1000000)
 seed = 0                        # random seed (integer >= 0): samples depend on (seed, index, path) only
 chunk_size = 32                 # samples per vmapped chunk (integer >= 1); memory grows with it
 series_saves = 101              # coarse time series kept per sample (integer >= 0; 0: summaries only)
@@ -71,6 +71,15 @@ step = "auto"                   # "fixed" (equal steps chosen and checked from t
 "orbit.eccentricity" = { distribution = "uniform", low = 0.0, high = 0.01 }
 """
 _INT_MIN = {"samples": 1, "seed": 0, "chunk_size": 1, "series_saves": 0}
+# The largest study a store is made for. Every sample has a row in the store and in memory once
+# `flexsat report` loads it (flexsat._interface._montecarlo._layout: the sample index, 5 float64
+# summaries, captured, result, num_steps, failure and the dispersed values, about 100 B, plus
+# 6 float64 series of series_saves points, 4.8 KB at the default 101), and the store's skeleton
+# holds the whole sample coordinate (np.arange(samples)) before the first chunk runs. 10**6
+# samples are about 100 MB of rows (5 GB with the default series) and 31,250 chunks of 32, about
+# 7 hours at the measured 42 samples/s (docs/studies/montecarlo.md). 10**9 took the process past
+# 6 GB before any store existed (the coordinate alone is 8 GB) and would need 100 GB of rows.
+_INT_MAX = {"samples": 10**6}
 
 
 def is_number(v) -> bool:
@@ -134,7 +143,8 @@ class MonteCarloSettings:
 
     **Fields:**
 
-    - `samples`: number of samples (>= 1); `seed`: the random seed (>= 0).
+    - `samples`: number of samples (>= 1, at most 10**6: the rows of a larger study would not
+      fit in memory); `seed`: the random seed (>= 0).
     - `chunk_size`: samples per vmapped chunk (>= 1): one compiled program per chunk size,
       memory proportional to it. Default 32: on a CPU the per-sample cost is lowest at 16-32
       (larger chunks fall out of cache; see the Monte Carlo benchmark).
@@ -264,6 +274,8 @@ def parse_montecarlo(table) -> MonteCarloSettings:
         v = table.get(key, default)
         if kind == "int":
             check_int(f"montecarlo.{key}", v, _INT_MIN[key], TOML_INTEGERS)
+            if key in _INT_MAX and v > _INT_MAX[key]:
+                raise ValueError(f"montecarlo.{key} = {v!r}: must be <= {_INT_MAX[key]}")
         elif kind == "str":
             if v not in STEP_MODES:
                 raise ValueError(

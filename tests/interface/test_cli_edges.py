@@ -135,3 +135,37 @@ def test_montecarlo_overwrite_refuses_a_config_inside_its_store(tmp_path, capsys
     line = _one_error_line(capsys.readouterr().err)
     assert "study.toml" in line and "--overwrite" in line, line
     assert config.exists() and (store / "zarr.json").exists()
+
+
+def test_an_absurd_sample_count_is_refused_with_the_limit(tmp_path, capsys):
+    from flexsat._studies._sampling import _INT_MAX, parse_montecarlo
+
+    limit = _INT_MAX["samples"]
+    assert parse_montecarlo({"samples": limit}).samples == limit
+    with pytest.raises(ValueError, match=rf"^montecarlo.samples = {limit + 1}: must be <= {limit}$"):
+        parse_montecarlo({"samples": limit + 1})
+    path = tmp_path / "study.toml"
+    path.write_text("[montecarlo]\nsamples = 1000000000\n")
+    for argv in (
+        ["config", str(path)],
+        ["montecarlo", str(path), "--out", str(tmp_path / "s.zarr")],
+    ):
+        assert main(argv) == 2
+        line = _one_error_line(capsys.readouterr().err)
+        assert line.endswith(f"montecarlo.samples = 1000000000: must be <= {limit}"), line
+    # The command line's override is held to the same limit.
+    path.write_text("[montecarlo]\nsamples = 2\n")
+    argv = ["montecarlo", str(path), "--out", str(tmp_path / "s.zarr"), "--samples", "1000000000"]
+    assert main(argv) == 2
+    assert "must be <= " in _one_error_line(capsys.readouterr().err)
+    assert list(tmp_path.iterdir()) == [path]  # no store, no lock, no probe
+
+
+def test_the_configuration_reference_states_the_sample_limit():
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        import docs_hooks
+    finally:
+        sys.path.remove(str(ROOT / "tools"))
+    page = docs_hooks.config_reference()
+    assert "| `samples` | integer >= 1, <= 1,000,000 |" in page
