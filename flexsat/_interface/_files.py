@@ -171,8 +171,8 @@ def check_outputs(
 
     **Raises:** ``ValueError`` if an output is a directory, is one of the inputs, lies inside
     an input directory (``report STORE --plot STORE/zarr.json`` would overwrite the store's
-    metadata), or is another output; ``FileNotFoundError`` if its folder does not exist; ``PermissionError`` if the folder
-    is not writable (or the file exists and is not).
+    metadata), or is another output; ``FileNotFoundError`` if its folder does not exist;
+    ``PermissionError`` if the folder is not writable (or the file exists and is not).
     """
     seen: dict[str, Path] = {}
     ins = {k: Path(v) for k, v in (inputs or {}).items() if v is not None}

@@ -56,7 +56,7 @@ STEP_MODES = ("auto", "fixed", "adaptive")
 
 MONTECARLO_TOML_EXAMPLE = """\
 [montecarlo]                    # optional: `flexsat montecarlo` (a dispersion study)
-samples = 1000                  # number of samples (integer >= 1, at most 1000000)
+samples = 1000                  # number of samples (integer, 1 to 1000000)
 seed = 0                        # random seed (integer >= 0): samples depend on (seed, index, path) only
 chunk_size = 32                 # samples per vmapped chunk (integer >= 1); memory grows with it
 series_saves = 101              # coarse time series kept per sample (integer >= 0; 0: summaries only)

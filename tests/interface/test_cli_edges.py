@@ -142,7 +142,8 @@ def test_an_absurd_sample_count_is_refused_with_the_limit(tmp_path, capsys):
 
     limit = _INT_MAX["samples"]
     assert parse_montecarlo({"samples": limit}).samples == limit
-    with pytest.raises(ValueError, match=rf"^montecarlo.samples = {limit + 1}: must be <= {limit}$"):
+    message = rf"^montecarlo.samples = {limit + 1}: must be <= {limit}$"
+    with pytest.raises(ValueError, match=message):
         parse_montecarlo({"samples": limit + 1})
     path = tmp_path / "study.toml"
     path.write_text("[montecarlo]\nsamples = 1000000000\n")
