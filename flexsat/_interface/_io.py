@@ -487,10 +487,13 @@ def linear_model_dict(model: LinearModel) -> dict:
 def save_linear_model(model: LinearModel, path: str | Path) -> Path:
     """Write a ``LinearModel`` atomically, in the format of `path`'s suffix.
 
-    ``.npz``: one array per field, the names as string arrays (and, for one release,
-    `q_names_deprecated` and `x_names_deprecated`: the older spelling of the coordinate names), `units` a (k, 2) string array of
-    (array name, unit), the text fields as 0-d strings. ``.mat``: the same variables, names as
-    cell arrays, `units` a struct (field = array name). ``.json``: ``linear_model_dict``.
+    The arrays are ``LinearModel.arrays()``: the state-space quadruple `A`, `B`, `C`, `D` (`D` the
+    zero feedthrough, (outputs, inputs)) beside the second-order `M`, `D_damping`, `K` and the
+    rest. ``.npz``: one array per field, the names as string arrays (and, for one release,
+    `q_names_deprecated` and `x_names_deprecated`: the older spelling of the coordinate names),
+    `units` a (k, 2) string array of (array name, unit), the text fields as 0-d strings.
+    ``.mat``: the same variables, names as cell arrays, `units` a struct (field = array name).
+    ``.json``: ``linear_model_dict``.
 
     **Raises:** as ``linear_model_format``.
     """
@@ -524,22 +527,58 @@ def _from_json_array(v):
     return np.asarray(v, dtype=float)
 
 
+# Absent from the files of the previous layout, where `D` was the damping matrix.
+_ADDED = ("D_damping",)
+
+
+def _second_order_and_feedthrough(arrays: dict, n_y: int, n_u: int, path) -> dict:
+    """`arrays` with `D_damping` and without the files' `D` (the model derives its feedthrough).
+
+    A file without `D_damping` is of the previous layout: its `D`, square (3+N, 3+N), is the
+    damping matrix. Otherwise `D` is the state-space feedthrough, zero (outputs, inputs).
+    """
+    arrays = dict(arrays)
+    n_p = np.shape(arrays["M"])[0]
+    d = np.asarray(arrays.pop("D"), float)
+    if "D_damping" not in arrays:
+        if d.shape != (n_p, n_p):
+            raise ValueError(
+                f"{path}: no D_damping, and D {d.shape} is not the ({n_p}, {n_p}) damping "
+                "matrix of the previous layout"
+            )
+        arrays["D_damping"] = d
+    elif d.shape != (n_y, n_u) or np.any(d != 0):
+        raise ValueError(
+            f"{path}: D must be the zero feedthrough ({n_y}, {n_u}) of a flexsat linear model"
+        )
+    return arrays
+
+
 def load_linear_model(path: str | Path) -> LinearModel:
     """Read a linear model written by ``save_linear_model`` (any of the three formats).
 
-    **Raises:** ``ValueError`` for an unknown suffix or a file of another schema.
+    Files of the previous layout (before `D` was the state-space feedthrough: no `D_damping`,
+    and `D` the (3+N, 3+N) damping matrix) are read too: their `D` becomes `D_damping`, and the
+    feedthrough is the zero one, as in every flexsat model.
+
+    **Raises:** ``ValueError`` for an unknown suffix, a file of another schema, or a `D` that is
+    neither the zero feedthrough nor (without `D_damping`) the previous layout's damping matrix.
     """
     path = Path(path)
     suffix = linear_model_format(path)
     if suffix == ".json":
         doc = json.loads(path.read_text(encoding="utf-8"))
-        arrays = {name: _from_json_array(doc[name]) for name in ARRAYS}
+        arrays = {
+            name: _from_json_array(doc[name])
+            for name in ARRAYS
+            if name in doc or name not in _ADDED
+        }
         text = {name: doc[name] for name in _TEXT_FIELDS}
         names = {name: tuple(doc[name]) for name in NAMES}
         stable = bool(doc["stable"])
     elif suffix == ".npz":
         with np.load(path, allow_pickle=False) as f:
-            arrays = {name: f[name] for name in ARRAYS}
+            arrays = {name: f[name] for name in ARRAYS if name in f or name not in _ADDED}
             text = {name: str(f[name]) for name in _TEXT_FIELDS}
             names = {name: tuple(str(x) for x in f[name]) for name in NAMES}
             stable = bool(f["stable"])
@@ -547,7 +586,9 @@ def load_linear_model(path: str | Path) -> LinearModel:
         import scipy.io
 
         f = scipy.io.loadmat(path, simplify_cells=True)
-        arrays = {name: np.asarray(f[name]) for name in ARRAYS}
+        arrays = {
+            name: np.asarray(f[name]) for name in ARRAYS if name in f or name not in _ADDED
+        }
         # MATLAB has no 1-d arrays: the vectors come back as they were saved, columns flattened
         arrays = {
             name: a.reshape(-1) if a.ndim == 2 and 1 in a.shape and name not in _MATRICES else a
@@ -560,6 +601,7 @@ def load_linear_model(path: str | Path) -> LinearModel:
         raise ValueError(f"{path}: schema {text['schema']!r} is not {SCHEMA!r}")
     # an empty B_control (no [control] commands) loses its shape in some formats
     n_x, n_c = arrays["A"].shape[0], len(names["u_names"]) - 3
+    arrays = _second_order_and_feedthrough(arrays, len(names["y_names"]), 3 + n_c, path)
     arrays["B_control"] = np.asarray(arrays["B_control"], float).reshape(n_x, n_c)
     arrays["orbital_rate_rad_s"] = float(arrays["orbital_rate_rad_s"])
     arrays["max_real_part_rad_s"] = float(arrays["max_real_part_rad_s"])
@@ -568,7 +610,7 @@ def load_linear_model(path: str | Path) -> LinearModel:
 
 # The two-dimensional arrays (kept as they are when a .mat file is read back).
 _MATRICES = (
-    "M D D_structural G D_control K K_control A A_open B B_torque B_control F_control C "
+    "M D_damping D_structural G D_control K K_control A A_open B B_torque B_control F_control C D "
     "eigenvectors"
 ).split()
 

@@ -5,7 +5,7 @@ Second-order form, generalized coordinates p = (dtheta, q) (3 + N), dtheta the s
 dtheta / 2)) and q (m) the N = 4n modal coordinates; velocities p' = (dtheta', q'), with
 dtheta' = w_rel = w - n C z2 the body rate relative to the orbital frame (rad/s, body axes):
 
-    M p'' + D p' + K p = E tau + ...,        D = D_structural + G + D_control,
+    M p'' + D_damping p' + K p = E tau + ...,        D_damping = D_structural + G + D_control,
 
 M = M(q_eq) the generalized mass matrix at the equilibrium (``_dynamics.mass_matrix``),
 D_structural = blockdiag(0, D_boom) the booms' modal (and root) damping, G the gyroscopic part of
@@ -13,15 +13,17 @@ the open-loop velocity terms (skew-symmetric: the orbital rotation, the hub's sp
 and K_control what a closed ``[control]`` law adds, E = [I3; 0] a body torque tau (N m). The
 state is x = (p, p') = (dtheta, q, dtheta', q'), so
 
-    x' = A x + B u,  A = [[0, I], [-M^-1 K, -M^-1 D]],  y = C x,
+    x' = A x + B u,  A = [[0, I], [-M^-1 K, -M^-1 D_damping]],  y = C x + D u,
 
 u = (tau, control commands), y = (pitch, yaw, roll, tip deflections) minus their equilibrium
-values. A is the Jacobian of the full nonlinear vector field (``_dynamics.vector_field``) in
-these coordinates, obtained by forward-mode differentiation, B its Jacobian in the inputs and C
-that of the observables (``_observables``); M is the model's mass matrix and D, K follow from
-A's lower blocks. The coordinates differ from ``state_matrix``'s x = (dtheta, w, q, q') by the
-invertible map w = dtheta' + n C(dtheta) z2, so A has the same eigenvalues as
-``state_matrix``'s (and ``modes``').
+values; D = 0 (outputs, inputs), no input reaches an output directly. The damping matrix is
+`D_damping`, never `D`: in the files (and python-control, MATLAB) `D` is the feedthrough of the
+state-space quadruple. A is the Jacobian of the full nonlinear vector field
+(``_dynamics.vector_field``) in these coordinates, obtained by forward-mode differentiation, B its
+Jacobian in the inputs and C that of the observables (``_observables``); M is the model's mass
+matrix and D_damping, K follow from A's lower blocks. The coordinates differ from
+``state_matrix``'s x = (dtheta, w, q, q') by the invertible map w = dtheta' + n C(dtheta) z2, so
+A has the same eigenvalues as ``state_matrix``'s (and ``modes``').
 
 Control inputs, where the torque law has the ready laws of ``_control``: a rate command w_c
 (rad/s, 3) of ``RateDamping`` (M^C = -K_d (w_meas - w_c)), and a change dh (N m s) of a
@@ -85,10 +87,10 @@ _GEN_FORCE = "rows: N m (attitude), N (modal)"
 # The units of every array of a ``LinearModel`` (by block where an array mixes coordinates).
 UNITS: dict[str, str] = {
     "M": "kg m^2 | kg m | kg (attitude-attitude | attitude-modal | modal-modal blocks)",
-    "D": "N m s/rad | N s | N s/m (blocks as M; total velocity matrix)",
-    "D_structural": "as D: the booms' modal and root damping",
-    "G": "as D: gyroscopic (skew-symmetric) open-loop velocity terms",
-    "D_control": "as D: velocity terms of the closed [control] law",
+    "D_damping": "N m s/rad | N s | N s/m (blocks as M; total velocity matrix)",
+    "D_structural": "as D_damping: the booms' modal and root damping",
+    "G": "as D_damping: gyroscopic (skew-symmetric) open-loop velocity terms",
+    "D_control": "as D_damping: velocity terms of the closed [control] law",
     "K": "N m/rad | N | N/m (blocks as M; total stiffness)",
     "K_control": "as K: stiffness terms of the closed [control] law",
     "A": "1/s (state derivative units per state units, see x_units)",
@@ -98,6 +100,7 @@ UNITS: dict[str, str] = {
     "B_control": "state derivative units per control input units (see u_units)",
     "F_control": "N m per state unit: the [control] law's torque = F_control x",
     "C": "output units per state units (see y_units, x_units)",
+    "D": "output units per input units (see y_units, u_units): zero, no feedthrough",
     "y_equilibrium": "rad (angles), m (tip deflections)",
     "eigenvalues": "rad/s (complex)",
     "eigenvectors": "state units (see x_units); columns, unit 2-norm",
@@ -114,8 +117,10 @@ UNITS: dict[str, str] = {
     "max_real_part_rad_s": "rad/s",
 }
 
-# The array fields, in file order.
+# The arrays of the files, in file order: the fields, and `D` the state-space feedthrough.
 ARRAYS = tuple(UNITS)
+# The arrays of the files that are not fields of the same name (derived from the fields).
+_DERIVED = {"D": "D_feedthrough"}
 # The name fields (tuples of str) and their meaning.
 NAMES = ("q_names", "q_units", "x_names", "x_units", "u_names", "u_units", "y_names", "y_units")
 
@@ -124,16 +129,21 @@ NAMES = ("q_names", "q_units", "x_names", "x_units", "u_names", "u_units", "y_na
 class LinearModel:
     """The linear model about the relative equilibrium (module docstring): numpy arrays.
 
-    **Fields:** `M`, `D`, `D_structural`, `G`, `D_control`, `K`, `K_control` ((3+N, 3+N));
-    `A`, `A_open` ((2(3+N),) * 2); `B` (2(3+N), 3 + k) = [`B_torque` | `B_control`]; `F_control`
-    (3, 2(3+N)); `C` (9, 2(3+N)); `y_equilibrium` (9,); `eigenvalues` (2(3+N),) ascending in
-    |lambda| (conjugate pairs: positive imaginary part first), `eigenvectors` (columns),
-    `frequencies_rad_s`, `damping_ratios`; `s_over_L` (m,), `mode_shapes` (2(3+N), 2, 2, m) the
-    boom deflection of each eigenvector (boom, plane [in-plane t_b, out-of-plane x2], s/L),
-    `equilibrium_shape` (2, 2, m); the equilibrium (`equilibrium_quaternion`, `_omega`, `_q`,
-    `_tip_deflection`); `orbital_rate_rad_s`, `max_real_part_rad_s`; `stable` (max Re(lambda) <=
-    1e-6 n, as ``modes``); the names and units of q, x, u and y (``NAMES``); `orientation`,
-    `config_toml` (the configuration used, or ""), `flexsat_version`, `schema`.
+    **Fields:** `M`, `D_damping`, `D_structural`, `G`, `D_control`, `K`, `K_control`
+    ((3+N, 3+N)); `A`, `A_open` ((2(3+N),) * 2); `B` (2(3+N), 3 + k) = [`B_torque` |
+    `B_control`]; `F_control` (3, 2(3+N)); `C` (9, 2(3+N)); `y_equilibrium` (9,); `eigenvalues`
+    (2(3+N),) ascending in |lambda| (conjugate pairs: positive imaginary part first),
+    `eigenvectors` (columns), `frequencies_rad_s`, `damping_ratios`; `s_over_L` (m,),
+    `mode_shapes` (2(3+N), 2, 2, m) the boom deflection of each eigenvector (boom, plane
+    [in-plane t_b, out-of-plane x2], s/L), `equilibrium_shape` (2, 2, m); the equilibrium
+    (`equilibrium_quaternion`, `_omega`, `_q`, `_tip_deflection`); `orbital_rate_rad_s`,
+    `max_real_part_rad_s`; `stable` (max Re(lambda) <= 1e-6 n, as ``modes``); the names and units
+    of q, x, u and y (``NAMES``); `orientation`, `config_toml` (the configuration used, or ""),
+    `flexsat_version`, `schema`.
+
+    `D_feedthrough` is the state-space D, zero (9, 3 + k); the files name it `D`, so that
+    ``(A, B, C, D)`` is the quadruple python-control and MATLAB take. `D` on the object is the
+    damping matrix's former name, kept for one release (``DeprecationWarning``).
 
     `units` gives the unit of every array (``UNITS``). ``save(path)`` writes ``.npz``, ``.mat``
     or ``.json`` (``flexsat.io.save_linear_model``); ``to_statespace()`` a
@@ -141,7 +151,7 @@ class LinearModel:
     """
 
     M: np.ndarray
-    D: np.ndarray
+    D_damping: np.ndarray
     D_structural: np.ndarray
     G: np.ndarray
     D_control: np.ndarray
@@ -190,9 +200,26 @@ class LinearModel:
     def n_states(self) -> int:
         return self.A.shape[0]
 
+    @property
+    def D_feedthrough(self) -> np.ndarray:
+        """The state-space D (outputs, inputs) of y = C x + D u: zero (the files' `D`)."""
+        return np.zeros((self.C.shape[0], self.B.shape[1]))
+
+    @property
+    def D(self) -> np.ndarray:
+        """Deprecated: the damping matrix `D_damping` under its former name."""
+        warnings.warn(
+            "LinearModel.D is the damping matrix's former name: use D_damping (the files' D is "
+            "the state-space feedthrough, D_feedthrough here); LinearModel.D will be removed",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.D_damping
+
     def arrays(self) -> dict[str, np.ndarray]:
-        """Every array field by name (``ARRAYS`` order; the two scalars as 0-d arrays)."""
-        return {name: np.asarray(getattr(self, name)) for name in ARRAYS}
+        """Every array of the files by name (``ARRAYS`` order: the array fields, `D` the
+        feedthrough `D_feedthrough`; the two scalars as 0-d arrays)."""
+        return {name: np.asarray(getattr(self, _DERIVED.get(name, name))) for name in ARRAYS}
 
     def save(self, path):
         """Write the model to `path`: ``.npz``, ``.mat`` (needs scipy) or ``.json`` by suffix,
@@ -219,7 +246,7 @@ class LinearModel:
         return self._save_as(path, ".json")
 
     def to_statespace(self, inputs: str = "all"):
-        """``control.StateSpace(A, B, C, 0)`` (the python-control package).
+        """``control.StateSpace(A, B, C, D)`` (the python-control package; D = 0).
 
         `inputs`: ``"all"`` (B: the body torques, then the control commands) or ``"torque"``
         (`B_torque` only). Input, output and state names are set.
@@ -240,7 +267,7 @@ class LinearModel:
             self.A,
             b,
             self.C,
-            np.zeros((self.C.shape[0], b.shape[1])),
+            self.D_feedthrough[:, : b.shape[1]],
             inputs=list(names),
             outputs=list(self.y_names),
             states=list(self.x_names),
@@ -336,6 +363,8 @@ def _law_torque(x, coeffs: Coefficients, orbit: Orbit, quat_eq, law):
     return law(0.0, state, dcm, coeffs, orbit)
 
 
+# Compiled apart from ``_matrices``: another grid recompiles only this small program.
+@eqx.filter_jit
 def _shapes_on_grid(booms: Booms, s):
     """phi_a(s) of each plane (2, n, m): the shapes of the equations of motion."""
     n = booms.n_modes
@@ -349,7 +378,7 @@ def _shapes_on_grid(booms: Booms, s):
 
 
 @eqx.filter_jit
-def _matrices(sat: Satellite, orbit: Orbit, orientation: str, law, n_inputs: int, s):
+def _matrices(sat: Satellite, orbit: Orbit, orientation: str, law, n_inputs: int):
     coeffs = coefficients(sat)
     circ = circular_orbit(orbit)
     eq = equilibrium(sat, circ, orientation, coeffs)
@@ -370,7 +399,6 @@ def _matrices(sat: Satellite, orbit: Orbit, orientation: str, law, n_inputs: int
         "y_equilibrium": _outputs(x0, coeffs, eq.quaternion, orientation),
         "M": mass_matrix(coeffs, eq.q),
         "D_boom": coeffs.d,
-        "phi": _shapes_on_grid(sat.booms, s),
         "equilibrium_quaternion": eq.quaternion,
         "equilibrium_omega": eq.omega,
         "equilibrium_q": eq.q,
@@ -427,7 +455,7 @@ def linear_model(
     s = np.linspace(0.0, 1.0, int(grid_points))
     raw = {
         k: np.asarray(v)
-        for k, v in _matrices(sat, orbit, orientation, law, 3 + len(c_names), s).items()
+        for k, v in _matrices(sat, orbit, orientation, law, 3 + len(c_names)).items()
     }
     n = sat.booms.n_modes
     nd = 3 + 4 * n
@@ -440,7 +468,7 @@ def linear_model(
     lam, vecs = _sorted_eig(a)
     freq = np.abs(lam)
     zeta = -lam.real / np.where(freq > 0, freq, 1.0)
-    phi = raw["phi"]  # (plane, mode, s)
+    phi = np.asarray(_shapes_on_grid(sat.booms, s))  # (plane, mode, s)
     qv = vecs[3:nd].T.reshape(-1, 2, 2, n)  # (eigenvector, boom, plane, mode)
     shapes = np.einsum("kbpa,pas->kbps", qv, phi)
     eq_shape = np.einsum("bpa,pas->bps", raw["equilibrium_q"].reshape(2, 2, n), phi)
@@ -451,7 +479,7 @@ def linear_model(
     x_units = q_units + tuple(f"{u}/s" for u in q_units)
     return LinearModel(
         M=mass,
-        D=d_total,
+        D_damping=d_total,
         D_structural=d_struct,
         G=d_open - d_struct,
         D_control=d_total - d_open,

@@ -313,6 +313,96 @@ def test_statespace_poles(case):
     assert sys_.ninputs == 7 and sys_.noutputs == 9
 
 
+@pytest.mark.parametrize("suffix", [".npz", ".mat"])
+def test_files_are_a_statespace_quadruple(case, tmp_path, suffix):
+    """What a control engineer types first, ``control.ss(A, B, C, D)`` of the file's arrays,
+    works and has the model's poles: `D` is the zero feedthrough (outputs, inputs), the damping
+    matrix `D_damping`."""
+    control = pytest.importorskip("control")
+    sat, orbit, law, model = case
+    path = model.save(tmp_path / f"model{suffix}")
+    if suffix == ".mat":
+        scipy_io = pytest.importorskip("scipy.io")
+        m = scipy_io.loadmat(path)  # the default options, as typed at a prompt
+    else:
+        m = dict(np.load(path))
+    n_x, n_u, n_y = model.n_states, len(model.u_names), len(model.y_names)
+    np.testing.assert_array_equal(m["D"], np.zeros((n_y, n_u)))
+    np.testing.assert_array_equal(m["D_damping"], model.D_damping)
+    plant = control.ss(m["A"], m["B"], m["C"], m["D"])
+    assert (plant.nstates, plant.ninputs, plant.noutputs) == (n_x, n_u, n_y)
+    # The torques alone: B_torque and the first three columns of D.
+    assert control.ss(m["A"], m["B_torque"], m["C"], m["D"][:, :3]).ninputs == 3
+    poles = np.asarray(plant.poles())
+    # One pole per eigenvalue, one to one: the file's A is the model's bit for bit, so they differ
+    # by the eigensolvers' round-off only (~1e-16 |A| over the gaps between eigenvalues; the
+    # closest pair, the two slowest modes, is 6e-5 |lambda|_max apart): 1e-9 |lambda|_max leaves
+    # room for that and is far below any gap, so a wrong or transposed matrix fails.
+    tol = 1e-9 * np.abs(model.eigenvalues).max()
+    nearest = [int(np.argmin(np.abs(poles - lam))) for lam in model.eigenvalues]
+    assert sorted(nearest) == list(range(n_x))
+    np.testing.assert_allclose(poles[nearest], model.eigenvalues, rtol=0, atol=tol)
+    # and those of `flexsat modes` (another code path, other coordinates; one per conjugate
+    # pair), to the 1e-10 rad/s of test_eigenvalues_equal_those_of_modes
+    for mu in fs.modes(sat, orbit, torque_law=law).eigenvalues:
+        assert np.min(np.abs(poles - mu)) < 1e-10 and np.min(np.abs(poles - np.conj(mu))) < 1e-10
+
+
+def _previous_layout(model):
+    """The files' arrays as the previous layout wrote them: `D` the damping matrix, in the second
+    place, and no feedthrough."""
+    return {
+        ("D" if name == "D_damping" else name): a
+        for name, a in model.arrays().items()
+        if name != "D"
+    }
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".mat", ".json"])
+def test_previous_layout_still_reads(case, tmp_path, monkeypatch, suffix):
+    if suffix == ".mat":
+        pytest.importorskip("scipy.io")
+    model = case[3]
+    old = _previous_layout(model)
+    # The writer of the previous release differed only in the arrays it was given.
+    monkeypatch.setattr(fs.LinearModel, "arrays", lambda self: old)
+    path = model.save(tmp_path / f"old{suffix}")
+    monkeypatch.undo()
+    if suffix == ".npz":
+        with np.load(path) as f:
+            assert "D_damping" not in f and f["D"].shape == model.M.shape
+    back = load_linear_model(path)
+    np.testing.assert_array_equal(back.D_damping, model.D_damping)
+    np.testing.assert_array_equal(back.D_feedthrough, np.zeros((9, 7)))
+    for name, value in model.arrays().items():
+        np.testing.assert_array_equal(back.arrays()[name], value, err_msg=name)
+
+
+def test_reading_refuses_a_feedthrough_it_cannot_hold(case, tmp_path, monkeypatch):
+    model = case[3]
+    arrays = model.arrays()
+    bad = {
+        "non-zero D": dict(arrays, D=np.ones_like(arrays["D"])),
+        "D of the wrong shape": dict(arrays, D=np.zeros((9, 2))),
+        "no D_damping and a D that is not it": {
+            k: v for k, v in arrays.items() if k != "D_damping"
+        },
+    }
+    for i, (what, data) in enumerate(bad.items()):
+        monkeypatch.setattr(fs.LinearModel, "arrays", lambda self, data=data: data)
+        path = model.save(tmp_path / f"bad{i}.npz")
+        monkeypatch.undo()
+        with pytest.raises(ValueError, match="D"):
+            load_linear_model(path)
+
+
+def test_deprecated_damping_name(case):
+    model = case[3]
+    with pytest.warns(DeprecationWarning, match="D_damping"):
+        d = model.D
+    assert d is model.D_damping
+
+
 def test_statespace_without_control(case, monkeypatch):
     monkeypatch.setitem(sys.modules, "control", None)
     with pytest.raises(ImportError, match="pip install control"):

@@ -137,12 +137,16 @@ def _linearize(args) -> int:
     show_warnings(caught)
     out = _wrote(save_linear_model(model, args.out))
     n_x, n_u, n_y = model.n_states, model.B.shape[1], model.C.shape[0]
+    n_p = model.M.shape[0]
     controls = ", ".join(model.u_names[3:])
     print(
         f"states       {n_x} (2 x {n_x // 2}: dtheta, q, their rates), "
         f"{len(model.q_names) - 3} modal coordinates\n"
         f"inputs       {n_u} (3 body torques" + (f"; {controls}" if controls else "") + ")\n"
         f"outputs      {n_y} (pitch, yaw, roll; 6 tip deflections)\n"
+        f"state space  A ({n_x} x {n_x}), B ({n_x} x {n_u}), C ({n_y} x {n_x}), "
+        f"D ({n_y} x {n_u}, zero: no feedthrough)\n"
+        f"second order M, D_damping, K ({n_p} x {n_p})\n"
         + (
             "closed loop  the [control] law is included in A (A_open without it)\n"
             if np.any(model.F_control != 0) or controls
