@@ -11,6 +11,7 @@ closed rate-damping and bias-wheel loop) compiled once for the module.
 
 import json
 import sys
+from pathlib import Path
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -21,8 +22,11 @@ import flexsat as fs
 from flexsat._physics._dynamics import Params, SumTorque
 from flexsat.io import load_linear_model
 
-sys.path.insert(0, str(__import__("pathlib").Path(__file__).parents[1]))
+sys.path.insert(0, str(Path(__file__).parents[1]))
 from helpers import default_like  # noqa: E402
+from test_readme import blocks  # noqa: E402
+
+DOCS_PAGE = Path(__file__).parents[2] / "docs" / "linearize.md"
 
 A_ORBIT = 7178137.0
 GAIN = np.array([0.3, 0.5, 0.2])  # N m s
@@ -471,3 +475,34 @@ def test_cli_linearize_refuses_bad_outputs(tmp_path, capsys, monkeypatch):
     assert main(["linearize", "--out", str(tmp_path / "m.npz"), "--grid", "1"]) == 2
     assert "--grid" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+def test_linearize_page_python_runs(case, tmp_path, monkeypatch, capsys):
+    """docs/linearize.md's two Python blocks run as printed, in a fresh folder holding the
+    module's configuration as ``satellite.toml`` and the ``.npz`` that ``flexsat linearize``
+    writes of it (the programs the fixture compiled serve); the second with x64 off, as in a new
+    interpreter, so that it must turn it on itself."""
+    pytest.importorskip("control")
+    import jax
+
+    from flexsat.cli import main
+
+    reading, building = blocks(DOCS_PAGE.read_text(), "python")
+    monkeypatch.chdir(tmp_path)
+    Path("satellite.toml").write_text(CASE_TOML)
+    assert main(["linearize", "satellite.toml", "--out", "satellite_linear.npz"]) == 0
+    assert "D (9 x 7, zero: no feedthrough)" in capsys.readouterr().out
+    namespace: dict = {}
+    exec(compile(reading, "docs/linearize.md", "exec"), namespace)
+    plant = namespace["plant"]
+    assert (plant.nstates, plant.ninputs, plant.noutputs) == (14, 7, 9)
+    namespace = {}
+    jax.config.update("jax_enable_x64", False)
+    try:
+        exec(compile(building, "docs/linearize.md", "exec"), namespace)
+    finally:
+        jax.config.update("jax_enable_x64", True)
+    # the configuration describes the fixture's model (as test_cli_linearize_matches_modes_json)
+    np.testing.assert_allclose(namespace["model"].A, case[3].A, rtol=0, atol=1e-15)
+    assert load_linear_model("satellite_linear.json").D_damping.shape == (7, 7)
+    assert namespace["sys"].ninputs == 7
