@@ -175,7 +175,7 @@ def linearize(
     """Equilibrium and linearisation in one call: ``(A, Equilibrium)``, see ``state_matrix``.
 
     Jit-compiled; differentiable in every parameter of ``sat`` and ``orbit``. For the full
-    linear model of control design (M, D, K, B, C, mode shapes, files) see
+    linear model of control design (A, B, C, D; M, D_damping, K; mode shapes, files) see
     ``flexsat.linear_model``, whose A (in the coordinates (dtheta, q, dtheta', q')) has the same
     eigenvalues.
     """

@@ -137,14 +137,14 @@ def _add_model_parsers(sub) -> None:
     p = _command(
         sub,
         "linearize",
-        "export the linear model (M, D, K, A, B, C, modes) for control design",
+        "export the linear model (A, B, C, D; M, D_damping, K; modes) for control design",
         "Linearise the motion about the relative equilibrium and write the model for control "
-        "design: mass, damping and stiffness matrices M, D, K; the state-space A, B, C (states: "
-        "the small attitude angles, the modal coordinates and their rates; inputs: three body "
-        "torques and the [control] law's inputs; outputs: pitch, yaw, roll and six tip "
-        "deflections); the natural modes and the mode shapes along the boom. The format follows "
-        "--out's suffix: .npz, .mat (needs scipy) or .json. Prints the model's sizes and "
-        "stability.",
+        "design: the state-space A, B, C, D (states: the small attitude angles, the modal "
+        "coordinates and their rates; inputs: three body torques and the [control] law's inputs; "
+        "outputs: pitch, yaw, roll and six tip deflections; D the zero feedthrough); the mass, "
+        "damping and stiffness matrices M, D_damping, K; the natural modes and the mode shapes "
+        "along the boom. The format follows --out's suffix: .npz, .mat (needs scipy) or .json. "
+        "Prints the model's sizes and stability.",
         [
             "flexsat linearize sat.toml --out sat_linear.mat",
             "flexsat linearize sat.toml --out sat_linear.json --grid 51",
