@@ -11,6 +11,7 @@ closed rate-damping and bias-wheel loop) compiled once for the module.
 
 import json
 import sys
+from pathlib import Path
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -21,8 +22,11 @@ import flexsat as fs
 from flexsat._physics._dynamics import Params, SumTorque
 from flexsat.io import load_linear_model
 
-sys.path.insert(0, str(__import__("pathlib").Path(__file__).parents[1]))
+sys.path.insert(0, str(Path(__file__).parents[1]))
 from helpers import default_like  # noqa: E402
+from test_readme import blocks  # noqa: E402
+
+DOCS_PAGE = Path(__file__).parents[2] / "docs" / "linearize.md"
 
 A_ORBIT = 7178137.0
 GAIN = np.array([0.3, 0.5, 0.2])  # N m s
@@ -313,6 +317,96 @@ def test_statespace_poles(case):
     assert sys_.ninputs == 7 and sys_.noutputs == 9
 
 
+@pytest.mark.parametrize("suffix", [".npz", ".mat"])
+def test_files_are_a_statespace_quadruple(case, tmp_path, suffix):
+    """What a control engineer types first, ``control.ss(A, B, C, D)`` of the file's arrays,
+    works and has the model's poles: `D` is the zero feedthrough (outputs, inputs), the damping
+    matrix `D_damping`."""
+    control = pytest.importorskip("control")
+    sat, orbit, law, model = case
+    path = model.save(tmp_path / f"model{suffix}")
+    if suffix == ".mat":
+        scipy_io = pytest.importorskip("scipy.io")
+        m = scipy_io.loadmat(path)  # the default options, as typed at a prompt
+    else:
+        m = dict(np.load(path))
+    n_x, n_u, n_y = model.n_states, len(model.u_names), len(model.y_names)
+    np.testing.assert_array_equal(m["D"], np.zeros((n_y, n_u)))
+    np.testing.assert_array_equal(m["D_damping"], model.D_damping)
+    plant = control.ss(m["A"], m["B"], m["C"], m["D"])
+    assert (plant.nstates, plant.ninputs, plant.noutputs) == (n_x, n_u, n_y)
+    # The torques alone: B_torque and the first three columns of D.
+    assert control.ss(m["A"], m["B_torque"], m["C"], m["D"][:, :3]).ninputs == 3
+    poles = np.asarray(plant.poles())
+    # One pole per eigenvalue, one to one: the file's A is the model's bit for bit, so they differ
+    # by the eigensolvers' round-off only (~1e-16 |A| over the gaps between eigenvalues; the
+    # closest pair, the two slowest modes, is 6e-5 |lambda|_max apart): 1e-9 |lambda|_max leaves
+    # room for that and is far below any gap, so a wrong or transposed matrix fails.
+    tol = 1e-9 * np.abs(model.eigenvalues).max()
+    nearest = [int(np.argmin(np.abs(poles - lam))) for lam in model.eigenvalues]
+    assert sorted(nearest) == list(range(n_x))
+    np.testing.assert_allclose(poles[nearest], model.eigenvalues, rtol=0, atol=tol)
+    # and those of `flexsat modes` (another code path, other coordinates; one per conjugate
+    # pair), to the 1e-10 rad/s of test_eigenvalues_equal_those_of_modes
+    for mu in fs.modes(sat, orbit, torque_law=law).eigenvalues:
+        assert np.min(np.abs(poles - mu)) < 1e-10 and np.min(np.abs(poles - np.conj(mu))) < 1e-10
+
+
+def _previous_layout(model):
+    """The files' arrays as the previous layout wrote them: `D` the damping matrix, in the second
+    place, and no feedthrough."""
+    return {
+        ("D" if name == "D_damping" else name): a
+        for name, a in model.arrays().items()
+        if name != "D"
+    }
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".mat", ".json"])
+def test_previous_layout_still_reads(case, tmp_path, monkeypatch, suffix):
+    if suffix == ".mat":
+        pytest.importorskip("scipy.io")
+    model = case[3]
+    old = _previous_layout(model)
+    # The writer of the previous release differed only in the arrays it was given.
+    monkeypatch.setattr(fs.LinearModel, "arrays", lambda self: old)
+    path = model.save(tmp_path / f"old{suffix}")
+    monkeypatch.undo()
+    if suffix == ".npz":
+        with np.load(path) as f:
+            assert "D_damping" not in f and f["D"].shape == model.M.shape
+    back = load_linear_model(path)
+    np.testing.assert_array_equal(back.D_damping, model.D_damping)
+    np.testing.assert_array_equal(back.D_feedthrough, np.zeros((9, 7)))
+    for name, value in model.arrays().items():
+        np.testing.assert_array_equal(back.arrays()[name], value, err_msg=name)
+
+
+def test_reading_refuses_a_feedthrough_it_cannot_hold(case, tmp_path, monkeypatch):
+    model = case[3]
+    arrays = model.arrays()
+    bad = {
+        "non-zero D": dict(arrays, D=np.ones_like(arrays["D"])),
+        "D of the wrong shape": dict(arrays, D=np.zeros((9, 2))),
+        "no D_damping and a D that is not it": {
+            k: v for k, v in arrays.items() if k != "D_damping"
+        },
+    }
+    for i, (what, data) in enumerate(bad.items()):
+        monkeypatch.setattr(fs.LinearModel, "arrays", lambda self, data=data: data)
+        path = model.save(tmp_path / f"bad{i}.npz")
+        monkeypatch.undo()
+        with pytest.raises(ValueError, match="D"):
+            load_linear_model(path)
+
+
+def test_deprecated_damping_name(case):
+    model = case[3]
+    with pytest.warns(DeprecationWarning, match="D_damping"):
+        d = model.D
+    assert d is model.D_damping
+
+
 def test_statespace_without_control(case, monkeypatch):
     monkeypatch.setitem(sys.modules, "control", None)
     with pytest.raises(ImportError, match="pip install control"):
@@ -381,3 +475,34 @@ def test_cli_linearize_refuses_bad_outputs(tmp_path, capsys, monkeypatch):
     assert main(["linearize", "--out", str(tmp_path / "m.npz"), "--grid", "1"]) == 2
     assert "--grid" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+def test_linearize_page_python_runs(case, tmp_path, monkeypatch, capsys):
+    """docs/linearize.md's two Python blocks run as printed, in a fresh folder holding the
+    module's configuration as ``satellite.toml`` and the ``.npz`` that ``flexsat linearize``
+    writes of it (the programs the fixture compiled serve); the second with x64 off, as in a new
+    interpreter, so that it must turn it on itself."""
+    pytest.importorskip("control")
+    import jax
+
+    from flexsat.cli import main
+
+    reading, building = blocks(DOCS_PAGE.read_text(), "python")
+    monkeypatch.chdir(tmp_path)
+    Path("satellite.toml").write_text(CASE_TOML)
+    assert main(["linearize", "satellite.toml", "--out", "satellite_linear.npz"]) == 0
+    assert "D (9 x 7, zero: no feedthrough)" in capsys.readouterr().out
+    namespace: dict = {}
+    exec(compile(reading, "docs/linearize.md", "exec"), namespace)
+    plant = namespace["plant"]
+    assert (plant.nstates, plant.ninputs, plant.noutputs) == (14, 7, 9)
+    namespace = {}
+    jax.config.update("jax_enable_x64", False)
+    try:
+        exec(compile(building, "docs/linearize.md", "exec"), namespace)
+    finally:
+        jax.config.update("jax_enable_x64", True)
+    # the configuration describes the fixture's model (as test_cli_linearize_matches_modes_json)
+    np.testing.assert_allclose(namespace["model"].A, case[3].A, rtol=0, atol=1e-15)
+    assert load_linear_model("satellite_linear.json").D_damping.shape == (7, 7)
+    assert namespace["sys"].ninputs == 7
