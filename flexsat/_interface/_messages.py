@@ -10,13 +10,14 @@ from __future__ import annotations
 import sys
 
 
-def _flat(text: str) -> str:
+def flat(text) -> str:
+    """`text` on one line: its runs of whitespace (newlines included) made single spaces."""
     return " ".join(str(text).split())
 
 
 def error_line(err: BaseException) -> str:
     """``flexsat: error: TEXT``: the exception's text on one line (its type name if it has none)."""
-    return f"flexsat: error: {_flat(str(err)) or type(err).__name__}"
+    return f"flexsat: error: {flat(str(err)) or type(err).__name__}"
 
 
 def warning_line(message) -> str:
@@ -27,7 +28,7 @@ def warning_line(message) -> str:
 
 def failure_text(err: BaseException) -> str:
     """``TYPE: TEXT`` on one line: a failure as recorded beside a result."""
-    return f"{type(err).__name__}: {_flat(str(err))}"
+    return f"{type(err).__name__}: {flat(str(err))}"
 
 
 def show_warning(message, category=None, filename=None, lineno=None, file=None, line=None) -> None:
@@ -43,6 +44,7 @@ def show_warnings(caught) -> None:
 
 __all__ = [
     "error_line",
+    "flat",
     "failure_text",
     "show_warning",
     "show_warnings",

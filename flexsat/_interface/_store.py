@@ -44,6 +44,7 @@ import warnings
 from pathlib import Path
 
 from ._files import register_temporary, release_temporary
+from ._messages import flat
 from ._store_records import (
     chunk_keys,
     digest,
@@ -344,7 +345,7 @@ def undone_problems(path: Path, n_chunks: int, names) -> list[tuple[int, str, st
             try:
                 arr[chunk * rows : (chunk + 1) * rows]
             except Exception as err:  # noqa: BLE001  (any codec error: the file is damaged)
-                out.append((chunk, name, " ".join(str(err).split()) or type(err).__name__))
+                out.append((chunk, name, flat(err) or type(err).__name__))
     return out
 
 

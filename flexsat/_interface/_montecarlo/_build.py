@@ -14,6 +14,7 @@ from ..._numerics._parameters import BY_TOML_KEY, set_parameters
 from ..._studies._montecarlo_kernel import stack
 from ..._studies._sampling import DISPERSIBLE, MonteCarloSettings
 from .._config import Config, parse_config
+from .._messages import flat
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,7 +113,7 @@ def _chunk_models(run: MonteCarloRun, values: dict[str, np.ndarray], n: int):
         try:
             models.append(dispersed_models(run, {p: v[k] for p, v in values.items()}))
         except ValueError as err:
-            invalid[k] = " ".join(str(err).split())
+            invalid[k] = flat(err)
             models.append(fallback)
     models += [models[-1]] * (run.settings.chunk_size - len(models))
     sats, orbits, ics = zip(*models)
