@@ -51,7 +51,9 @@ plugins:
             docstring_style: null
             show_source: false
             show_root_heading: true
-            show_root_full_path: false
+            show_root_full_path: true  # flexsat.simulate: the public path of each name
+            filters: ["!^_"]  # no private names
+            line_length: 80  # signatures wrapped by ruff (the docs extra)
             show_signature_annotations: true
             separate_signature: true
             members_order: source

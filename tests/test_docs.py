@@ -45,6 +45,13 @@ def test_mkdocs_build_strict(tmp_path):
     assert "--grid" in (site / "reference" / "cli" / "index.html").read_text()
     api = (site / "api" / "numerics" / "index.html").read_text()
     assert "flexsat.simulate" in api and "max_steps" in api  # a docstring, rendered
+    assert 'id="flexsat.simulate"' in api  # anchors on public paths
+    assert "Formatting signatures requires" not in proc.stderr  # ruff (the docs extra) wraps them
+    signature = api[api.index('id="flexsat.simulate"') :][:20000]
+    assert "sat: Satellite,\n" in re.sub(r"<[^>]+>", "", signature)  # one parameter a line
+    for page in ("physics", "numerics", "studies", "interface"):
+        html = (site / "api" / page / "index.html").read_text()
+        assert not re.findall(r"flexsat\._\w+", html), page  # no private module paths
     for name in ("01_getting_started", "03_monte_carlo", "04_beyond_the_paper"):
         notebook = (site / "notebooks" / name / "index.html").read_text()
         assert "data:image/png;base64" in notebook, name  # its stored figures
@@ -110,13 +117,49 @@ def test_cli_reference_covers_the_parser():
 
 
 def test_api_pages_list_every_public_name():
-    """The API pages list every public name of ``flexsat`` but the ``io`` module itself."""
+    """The API pages list every public name of ``flexsat`` but the ``io`` module itself, each
+    once, under its public path (``::: flexsat.NAME``, never a private module's), the model's
+    page opening with ``Satellite`` and the simulation page with ``simulate``."""
     import flexsat
 
+    listed = [
+        name
+        for _, _, sections in docs_hooks.API_PAGES.values()
+        for _, names in sections
+        for name in names
+    ]
+    public = sorted(name for name, (_, attr) in flexsat._PUBLIC.items() if attr is not None)
+    assert sorted(listed) == public  # each public name once, and nothing else
     text = "".join(docs_hooks.api_page(*spec) for spec in docs_hooks.API_PAGES.values())
+    entries = re.findall(r"^::: (\S+)$", text, flags=re.M)
+    assert entries == [f"flexsat.{name}" for name in listed]
+    assert docs_hooks.API_PAGES["api/physics.md"][2][0][1][:3] == ["Satellite", "Booms", "Hub"]
+    assert docs_hooks.API_PAGES["api/numerics.md"][2][0][1][0] == "simulate"
+
+
+def test_public_docstrings_name_no_private_paths():
+    """What the API pages render (the docstrings of the public names and of their public
+    members) names no private module or function (``flexsat._numerics...``, ``_progress``)."""
+    import inspect
+
+    import flexsat
+
+    private = re.compile(r"(?<![\w.])_[a-z]\w*|flexsat\._\w+")
+    found = {}
     for name, (_, attr) in flexsat._PUBLIC.items():
-        if attr is not None:
-            assert f"heading: flexsat.{name}\n" in text, name
+        if attr is None:
+            continue
+        obj = getattr(flexsat, name)
+        docs = {name: inspect.getdoc(obj) if callable(obj) else ""}
+        if inspect.isclass(obj):
+            for key, member in vars(obj).items():
+                if not key.startswith("_") and (callable(member) or isinstance(member, property)):
+                    docs[f"{name}.{key}"] = inspect.getdoc(member)
+        for where, doc in docs.items():
+            hits = sorted(set(private.findall(doc or "")))
+            if hits:
+                found[where] = hits
+    assert not found, found
 
 
 def test_benchmark_tables_are_current():

@@ -30,29 +30,88 @@ if str(ROOT) not in sys.path:  # mkdocs loads this file by path; flexsat is the 
 CONFIG_PAGE = "reference/configuration.md"
 CLI_PAGE = "reference/cli.md"
 
-# API pages: page -> (title, the module prefixes of flexsat._PUBLIC it lists, introduction).
+# API pages: page -> (title, introduction, sections); each section a title and the public names
+# of ``flexsat`` (``flexsat._PUBLIC``) it documents, in the order a user reaches for them. Every
+# public name but the ``io`` module is on exactly one page (tests/test_docs.py).
 API_PAGES = {
     "api/physics.md": (
-        "Physics",
-        ("._physics",),
-        "The model: satellite, orbit, modes, coefficients, dynamics, observables, loads and "
-        "control laws. Pure JAX functions of equinox Modules.",
+        "The model",
+        "The satellite, its orbit and start, the loads and control laws beside gravity, and the "
+        "pure JAX functions of the model (equinox Modules in, arrays out).",
+        [
+            ("Satellite, orbit and start", [
+                "Satellite", "Booms", "Hub", "Orbit", "InitialConditions", "ORIENTATIONS",
+                "MODE_SHAPES", "EARTH_MU", "EARTH_RADIUS",
+            ]),
+            ("Loads and control laws", [
+                "ThermalBending", "AeroLoad", "ExponentialAtmosphere", "TabulatedAtmosphere",
+                "RateDamping", "BiasWheel", "MagneticDamper", "TiltedDipole", "AbstractLoad",
+                "AbstractTorqueLaw", "Load", "NoTorque",
+            ]),
+            ("Observables and attitude", [
+                "observables", "OBSERVABLES", "tip_positions", "angles_from_dcm",
+                "dcm_from_angles", "dcm_from_quat", "quat_from_angles",
+            ]),
+            ("Coefficients and equations of motion", [
+                "coefficients", "Coefficients", "modal_integrals", "ModalIntegrals",
+                "cantilever_frequencies", "damping_ratio", "mass_matrix", "forces",
+                "solve_accelerations", "vector_field", "energies", "jacobi_integral",
+                "inertia_tensor", "Params", "State", "split_state", "initial_state",
+                "boom_geometry",
+            ]),
+            ("Mode shapes", ["mode_functions", "beam_roots", "frequency_function"]),
+            ("Load functions", [
+                "thermal_bending", "illumination", "annual_sun_direction", "aero_load",
+                "aero_forces", "rate_damping",
+            ]),
+            ("Errors", ["PrecisionError"]),
+        ],
     ),
     "api/numerics.md": (
-        "Simulation and linearisation",
-        ("._numerics",),
-        "Integration (`solve`, the pure core; `simulate`, the checked entry point), solver "
-        "settings, equilibria, linearisation and natural modes, the parameter registry.",
+        "Simulation and linear models",
+        "Integration (`simulate`, the checked entry point; `solve`, the pure core under `jit`, "
+        "`grad` and `vmap`), solver settings, natural modes, equilibria and linear models, the "
+        "parameter registry.",
+        [
+            ("Simulation", [
+                "simulate", "Trajectory", "SolverSettings", "SOLVERS", "IntegrationError",
+                "solve",
+            ]),
+            ("Modes and linear models", [
+                "modes", "Modes", "linearize", "linear_model", "LinearModel", "equilibrium",
+                "Equilibrium", "state_matrix",
+            ]),
+            ("Parameters", ["PHYSICAL_PARAMETERS", "PARAMETER_NAMES"]),
+        ],
     ),
     "api/studies.md": (
         "Studies",
-        ("._studies", "._interface._montecarlo"),
-        "Identification, design, sensitivities, stability maps and Monte Carlo dispersion studies.",
+        "Identification, design, sensitivities, Monte Carlo dispersion studies and stability maps.",
+        [
+            ("Identification (fit)", [
+                "fit", "FitResult", "observations", "observations_from_dataset", "Observations",
+                "misfit",
+            ]),
+            ("Design", [
+                "design", "DesignResult", "design_problem", "DesignProblem", "evaluate_design",
+                "DESIGN_VARIABLES", "OBJECTIVES",
+            ]),
+            ("Sensitivities", [
+                "sensitivity", "Sensitivity", "SENSITIVITY_OUTPUTS", "natural_frequencies",
+                "rms_pointing",
+            ]),
+            ("Monte Carlo", [
+                "monte_carlo", "MonteCarloSettings", "Dispersion", "open_monte_carlo",
+                "summarize_monte_carlo", "monte_carlo_report", "draw_samples", "RESULT_CODES",
+            ]),
+            ("Stability maps", ["stability_map", "StabilityMap"]),
+        ],
     ),
     "api/interface.md": (
-        "Configuration, files and figures",
-        ("._interface._io", "._interface._plots", "._interface._config"),
-        "The interface layer: configuration files, results files and figures.",
+        "Figures",
+        "The figures of the studies (the command line writes them; `flexsat.io` reads and "
+        "writes the results files, see [Output files](../outputs.md)).",
+        [("Figures", ["plot_monte_carlo", "plot_stability"])],
     ),
 }
 
@@ -316,21 +375,14 @@ def cli_reference() -> str:
     return "\n".join(out) + "\n"
 
 
-def api_page(title: str, prefixes: tuple[str, ...], intro: str) -> str:
-    """An API page: an mkdocstrings entry for each public name whose module starts with one of
-    `prefixes` (``flexsat._PUBLIC``: the names ``import flexsat`` gives)."""
-    import flexsat
-
-    out = [f"# {title}", "", intro, "", "Every name here is `flexsat.NAME`.", ""]
-    by_module: dict[str, list[str]] = {}
-    for name, (module, attr) in flexsat._PUBLIC.items():
-        if attr is None or not module.startswith(prefixes):
-            continue
-        by_module.setdefault(module, []).append((name, attr))
-    for module, names in by_module.items():
-        for name, attr in names:
-            path = f"flexsat{module}.{attr}"
-            out += [f"::: {path}", "    options:", f"      heading: flexsat.{name}", ""]
+def api_page(title: str, intro: str, sections) -> str:
+    """An API page: a section per group of public names, an mkdocstrings entry per name, each
+    under its public path ``flexsat.NAME`` (the anchor and heading users see)."""
+    out = [f"# {title}", "", intro, ""]
+    for section, names in sections:
+        out += [f"## {section}", ""]
+        for name in names:
+            out += [f"::: flexsat.{name}", "    options:", "      heading_level: 3", ""]
     return "\n".join(out) + "\n"
 
 

@@ -136,7 +136,8 @@ class LinearModel:
     `eigenvectors` (columns), `frequencies_rad_s`, `damping_ratios`; `s_over_L` (m,),
     `mode_shapes` (2(3+N), 2, 2, m) the boom deflection of each eigenvector (boom, plane
     [in-plane t_b, out-of-plane x2], s/L), `equilibrium_shape` (2, 2, m); the equilibrium
-    (`equilibrium_quaternion`, `_omega`, `_q`, `_tip_deflection`); `orbital_rate_rad_s`,
+    (`equilibrium_quaternion`, `equilibrium_omega`, `equilibrium_q`,
+    `equilibrium_tip_deflection`); `orbital_rate_rad_s`,
     `max_real_part_rad_s`; `stable` (max Re(lambda) <= 1e-6 n, as ``modes``); the names and units
     of q, x, u and y (``NAMES``); `orientation`, `config_toml` (the configuration used, or ""),
     `flexsat_version`, `schema`.

@@ -52,7 +52,7 @@ class SolverSettings:
     - `rtol`, `atol`: tolerances of the PID step-size controller; `rtol` in (0, 1), `atol` > 0.
     - `solver`: one of ``SOLVERS``. The default ``"exprk4"`` is an exponential integrator that
       propagates the bending oscillators of the linearisation exactly
-      (``flexsat._numerics._exponential``), so that its step is set by the accuracy of the
+      (the docs' Integrators page), so that its step is set by the accuracy of the
       motion rather than by the top bending frequency; ``"dopri8"`` (explicit, the reference
       of the accuracy tests) and ``"kvaerno5"`` (implicit) remain selectable.
     - `max_steps`: the step budget (integer >= 1).

@@ -367,7 +367,7 @@ def simulate(
     - `settings` (the way to pass solver settings; `rtol`, `atol`, `solver`, `max_steps` are
       shorthand overriding its fields), `torque_law`, `loads`: see ``solve``.
     - `progress`: ``True`` for progress on stderr (a bar on a terminal, else a line every
-      tenth of the run), or a callable taking each line (``_progress``).
+      tenth of the run), or a callable taking each line of progress text.
 
     **Returns:** a ``Trajectory``.
 
@@ -378,7 +378,7 @@ def simulate(
     Ctrl-C, also while XLA integrates.
 
     Warns (``UserWarning``) when the nominal orientation is an unstable equilibrium of the rigid
-    satellite (``_warn_if_unstable``).
+    satellite (the classical gravity-gradient stability conditions on its inertia).
     """
     require_x64("simulate")
     ic = InitialConditions() if ic is None else ic

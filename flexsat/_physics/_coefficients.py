@@ -105,7 +105,7 @@ def plane_integrals(booms: Booms, n_quad: int = 64):
 
     - `booms`: the booms; clamped roots, or rotational root springs (``root_stiffness``), whose
       dimensionless stiffness kappa = k_r L / EJ of each plane selects its mode shapes
-      (``_spring_modes``).
+      (the spring-hinged families of ``MODE_SHAPES``).
     - `n_quad`: Gauss-Legendre points.
 
     **Returns:** `(planes, cross, root_slope)`: `planes` a ``ModalIntegrals`` whose leaves have a

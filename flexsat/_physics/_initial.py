@@ -25,7 +25,7 @@ class InitialConditions(eqx.Module):
     **Arguments:**
 
     - `angles`: [pitch, yaw, roll] (rad), offsets from the nominal orientation (2-3-1 sequence,
-      see ``flexsat._physics._attitude``).
+      see ``dcm_from_angles``).
     - `rates`: [w1, w2, w3] (rad/s), body rates relative to the orbital frame, body axes.
     - `q`: initial modal displacements (m), shape (4n,) or ``None`` for undeformed booms.
     - `qdot`: initial modal rates (m/s), shape (4n,) or ``None`` for zero.
@@ -70,7 +70,7 @@ def modal_start(ic: InitialConditions, n_coordinates: int):
 
 
 def initial_state(sat: Satellite, orbit: Orbit, ic: InitialConditions):
-    """The flat state vector y0 (see ``flexsat._physics._dynamics``)."""
+    """The flat state vector y0 (its layout: ``split_state``)."""
     big_n = sat.n_coordinates
     for name, v in (("attitude.modal_q", ic.q), ("attitude.modal_qdot", ic.qdot)):
         if v is not None and np.shape(v) != (big_n,):

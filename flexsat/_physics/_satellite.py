@@ -78,7 +78,7 @@ class Booms(eqx.Module):
       (static).
     - `root_stiffness`: k_r (N m/rad) of a rotational spring at each boom root, > 0: a scalar or
       [in-plane, out-of-plane]. ``None`` (default): clamped roots. With a spring the mode
-      families become those of the beam on the root spring (``_spring_modes``).
+      families become those of the beam on the root spring.
     - `root_damping`: c_r (N m s/rad) of a rotational dashpot at each root, >= 0: a scalar or
       [in-plane, out-of-plane] (default 0); needs `root_stiffness`.
     """

@@ -133,7 +133,7 @@ class ThermalBending(AbstractLoad):
     - `conductivity`: k (W/m/K), > 0; `wall_thickness`: h (m), in (0, R]; `tube_radius`: R (m),
       > 0; `mean_temperature`: T_m (K), > 0.
     - `time_constant`: tau (s), > 0, the lag of the curvature behind the heating.
-    - `shadow_width`: w (m), > 0, of the smooth shadow boundary (``flexsat._physics._sun``).
+    - `shadow_width`: w (m), > 0, of the smooth shadow boundary (``illumination``).
     - `sun_direction`: (3,) ECI vector to the Sun, non-zero (``"inertial"`` model; normalised).
     - `day_of_year`: d0 in [0, 366], days since 1 January 0h UT at t = 0 (``"annual"`` model).
     The booms' EJ and mode shapes come from the ``Coefficients`` the load is evaluated with

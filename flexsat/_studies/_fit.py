@@ -387,7 +387,7 @@ def fit(
 
     - `sat`, `orbit`, `ic`: the model; the values of the fitted parameters are the initial guess.
     - `data`: ``Observations``, or a results ``xarray.Dataset`` (``flexsat.io`` layout).
-    - `params`: names to fit, a comma-separated string or a list (``flexsat._numerics._parameters``).
+    - `params`: names to fit, a comma-separated string or a list (``PARAMETER_NAMES``).
     - `optimizer`: ``"lbfgs"`` (default) or ``"adam"`` (with `learning_rate`, in the
       transformed space: about the relative step of positive parameters).
     - `max_steps`: iterations per stage.

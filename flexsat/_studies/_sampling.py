@@ -154,7 +154,7 @@ class MonteCarloSettings:
     - `final_window`: the fraction (0, 1] of the run at its end over which the final libration
       amplitude (max pointing error) is taken.
     - `step`: ``"fixed"``: every sample takes the same number of equal steps, chosen once per
-      study from a probe sample and checked sample by sample (``flexsat._interface._montecarlo``:
+      study from a probe sample and checked sample by sample (``monte_carlo``:
       samples whose local errors exceed the probe's are integrated again adaptively);
       ``"adaptive"``: the PID controller's steps per sample; ``"auto"`` (default): fixed with
       the exponential integrator (``simulation.solver = "exprk4"``), adaptive otherwise.

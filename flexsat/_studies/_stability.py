@@ -265,7 +265,7 @@ def stability_map(
       same semi-major axis, as in ``flexsat.modes``).
     - `grid`: ``{name: values}`` with two entries (see the module docstring for the names).
     - `orientation`: the nominal attitude.
-    - `torque_law`: the closed-loop control law (``flexsat._physics._control``), or ``None``.
+    - `torque_law`: the closed-loop control law (``RateDamping``, ``BiasWheel``, ...), or ``None``.
     - `tol`: stability tolerance on max Re(lambda), in units of the orbital rate.
     - `chunk`: grid points per vmapped batch.
     - `progress`: ``True`` for a line on stderr after each batch (points done of the valid

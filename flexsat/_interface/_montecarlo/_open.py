@@ -65,7 +65,7 @@ def _verified(path: Path, attrs: dict) -> None:
 def open_monte_carlo(store: str | Path):
     """A Monte Carlo store as an ``xarray.Dataset`` (dims ``sample`` and ``time``, lazy),
     verified first: every file of the done chunks matches the size and hash its done-marker
-    recorded (``flexsat._interface._store``).
+    recorded (the docs' Reliability page).
 
     The attribute ``complete`` says whether every chunk was marked done; ``chunks_done`` counts
     them.
