@@ -31,6 +31,12 @@ markdown_extensions:
   - pymdownx.highlight
   - pymdownx.superfences
   - pymdownx.details
+  # $...$ and $$...$$: rendered as MathML at build time by tools/docs_hooks.py (offline)
+  - pymdownx.arithmatex:
+      generic: true
+
+extra_css:
+  - stylesheets/equations.css
 
 # Built at build time by the hooks: reference/configuration.md, reference/cli.md, api/*.md (from
 # the code), and the notebooks of notebooks/ (rendered with their stored outputs).

@@ -58,8 +58,50 @@ def test_mkdocs_build_strict(tmp_path):
     assert "stable: True" in (site / "notebooks" / "01_getting_started" / "index.html").read_text()
     fit = (site / "notebooks" / "02_fit_and_design" / "index.html").read_text()
     assert "standard errors" in fit and "grid optimum" in fit
+    model = (site / "model" / "index.html").read_text()
+    assert model.count("<math") >= 50  # the equations, rendered as MathML at build time
+    assert model.count('class="equation-label">(seed ') >= 15  # each with its seed number
+    for page in ("model", "verification", "verification_closed_forms"):
+        html = (site / page / "index.html").read_text()
+        assert "<math" in html, page
+        assert 'class="arithmatex"' not in html and "\\(" not in html, page  # none left raw
     for png in (ROOT / "docs" / "figures").glob("*.png"):
         assert (site / "figures" / png.name).exists(), png.name
+
+
+def test_equations_render_as_mathml():
+    """The docs' LaTeX (arithmatex's marks) becomes MathML: inline in place, a display equation
+    with its ``\\tag`` as a label, bold symbols as Unicode bold letters (MathML Core ignores
+    mathvariant), and a command the converter does not know fails the build rather than showing
+    as text."""
+    inline = '<p>with <span class="arithmatex">\\(a &lt; \\mathbf{k}\\)</span></p>'
+    out = docs_hooks.render_math(inline)
+    assert out.startswith("<p>with <math") and 'display="inline"' in out
+    assert "&#x0003C;" in out and "&#x1D424;" in out  # "<" and a bold k
+    display = '<div class="arithmatex">\\[V = \\frac{\\mu}{2 r^3} \\tag{seed 2.16}\\]</div>'
+    out = docs_hooks.render_math(display)
+    assert '<div class="equation"><math' in out and 'display="block"' in out and "<mfrac>" in out
+    assert out.endswith('<span class="equation-label">(seed 2.16)</span></div>')
+    with pytest.raises(ValueError, match=r"\\undefinedmacro"):
+        docs_hooks.render_math('<span class="arithmatex">\\(\\undefinedmacro x\\)</span>')
+
+
+def test_model_page_writes_the_equations():
+    """The model page states its equations in LaTeX (not plain text), each display equation of
+    the seed's model numbered with the seed's equation, and names the code that implements
+    them by public paths that exist."""
+    import flexsat
+
+    text = (ROOT / "docs" / "model.md").read_text()
+    displays = re.findall(r"^\$\$\n(.*?)\n\$\$$", text, flags=re.M | re.S)
+    assert len(displays) >= 20
+    tagged = [d for d in displays if "\\tag{seed " in d]
+    assert len(tagged) >= 15
+    for tex in displays:
+        docs_hooks.mathml(docs_hooks._TAG.sub("", tex), display=True)  # each one parses
+    for name in set(re.findall(r"\[`flexsat\.(\w+)`\]\(api/", text)):
+        assert hasattr(flexsat, name), name
+    assert "V = (mu / 2 r^3)" not in text  # the plain-text form it replaced
 
 
 def test_configuration_reference_covers_the_schema():

@@ -423,6 +423,83 @@ def on_files(files, config):
 on_files.mkdocs_priority = 100  # what mkdocs.plugins.event_priority(100) sets
 
 
+# The equations: pymdownx.arithmatex (generic mode) marks ``$...$`` and ``$$...$$`` in the
+# Markdown; this hook turns its marks into MathML with latex2mathml at build time, so that the
+# site shows rendered mathematics offline (no JavaScript, no fonts, no network; every current
+# browser renders MathML). A display equation may end with ``\\tag{...}``: its label, set
+# right of the equation as a paper would (the seed's equation number, say).
+_INLINE_MATH = re.compile(r'<span class="arithmatex">\\\((.*?)\\\)</span>', re.S)
+_DISPLAY_MATH = re.compile(r'<div class="arithmatex">\\\[(.*?)\\\]</div>', re.S)
+_TAG = re.compile(r"\\tag\{([^{}]*)\}")
+
+
+def mathml(tex: str, display: bool) -> str:
+    """MathML markup of one LaTeX formula (a ``ValueError`` naming the formula if it does not
+    parse, which fails the strict build)."""
+    import html
+
+    from latex2mathml.converter import convert
+
+    tex = html.unescape(tex).strip()
+    try:
+        out = convert(tex, display="block" if display else "inline")
+    except Exception as error:  # latex2mathml raises its own exception types
+        raise ValueError(f"cannot render the formula {tex!r}: {error}") from error
+    unknown = re.findall(r">(\\[A-Za-z]+)<", out)  # a command latex2mathml passed through as text
+    if unknown:
+        raise ValueError(f"cannot render {', '.join(unknown)} in the formula {tex!r}")
+    return _VARIANT.sub(_bold_letters, out)
+
+
+# Browsers render MathML Core, which ignores mathvariant="bold" on a letter: the bold letters
+# (\\mathbf, \\boldsymbol) are written as Unicode's mathematical bold alphanumerics instead.
+_BOLD_BASES = {  # mathvariant -> (A, a, Greek capital Alpha, Greek small alpha) code points
+    "bold": (0x1D400, 0x1D41A, 0x1D6A8, 0x1D6C2),
+    "bold-italic": (0x1D468, 0x1D482, 0x1D71C, 0x1D736),
+}
+_VARIANT = re.compile(r'<mi mathvariant="(bold|bold-italic)">([^<]*)</mi>')
+
+
+def _bold_letters(match) -> str:
+    import html
+
+    big, small, greek_big, greek_small = _BOLD_BASES[match.group(1)]
+    out = []
+    for char in html.unescape(match.group(2)):
+        c = ord(char)
+        if "A" <= char <= "Z":
+            c = big + c - ord("A")
+        elif "a" <= char <= "z":
+            c = small + c - ord("a")
+        elif 0x391 <= c <= 0x3A9:
+            c = greek_big + c - 0x391
+        elif 0x3B1 <= c <= 0x3C9:
+            c = greek_small + c - 0x3B1
+        out.append(f"&#x{c:05X};")
+    return f"<mi>{''.join(out)}</mi>"
+
+
+def render_math(page_html: str) -> str:
+    """The page with arithmatex's marks replaced by MathML: inline formulas in place, display
+    formulas as ``<div class="equation">`` with their ``\\tag`` label beside them."""
+    import html
+
+    def display(match):
+        tex = match.group(1)
+        tags = _TAG.findall(tex)
+        body = mathml(_TAG.sub("", tex), display=True)
+        label = f'<span class="equation-label">({html.escape(tags[0])})</span>' if tags else ""
+        return f'<div class="equation">{body}{label}</div>'
+
+    page_html = _DISPLAY_MATH.sub(display, page_html)
+    return _INLINE_MATH.sub(lambda m: mathml(m.group(1), display=False), page_html)
+
+
+def on_page_content(html, page, config, files):
+    """mkdocs hook: render the page's equations (``render_math``)."""
+    return render_math(html)
+
+
 def on_page_markdown(markdown, page, config, files):
     """mkdocs hook: fill the ``<!-- list:tests -->`` marker with the list of test files."""
     return markdown.replace("<!-- list:tests -->", tests_list())
