@@ -104,6 +104,17 @@ def test_model_page_writes_the_equations():
     assert "V = (mu / 2 r^3)" not in text  # the plain-text form it replaced
 
 
+def test_docs_extra_pins_the_theme_and_brings_its_tools():
+    """The ``docs`` extra pins Material for MkDocs below 10 (it reaches end of life in 2027;
+    docs/architecture.md says why flexsat pins rather than migrates) and installs what the
+    build needs to wrap signatures (ruff) and render the equations (latex2mathml)."""
+    extra = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    docs = {re.split(r"[<>=\[]", spec, maxsplit=1)[0]: spec for spec in extra["docs"]}
+    assert "<10" in docs["mkdocs-material"]
+    assert "ruff" in docs and "latex2mathml" in docs
+    assert "end of life" in (ROOT / "docs" / "architecture.md").read_text()
+
+
 def test_configuration_reference_covers_the_schema():
     """Every key the configuration parser accepts has a row with its type, default and a
     description (unit, range) in the generated reference."""
