@@ -328,6 +328,18 @@ def load_results(path: str | Path) -> xr.Dataset:
     return ds
 
 
+def require_plottable(ds: xr.Dataset, path: str | Path) -> None:
+    """Refuse (``ValueError``, one line naming the file) a results dataset whose plotted series
+    (pitch, yaw, roll, the tip deflection) hold no finite value at all: its figure would be
+    blank. A series with some finite values plots, with gaps where the values are not."""
+    series = ("pitch", "yaw", "roll", "tip_deflection")
+    empty = [name for name in series if not np.isfinite(np.asarray(ds[name].values)).any()]
+    if len(empty) == len(series):
+        raise ValueError(
+            f"{path}: {', '.join(empty)} hold no finite value (all NaN or infinite): nothing to plot"
+        )
+
+
 register("trajectory.to_xarray", trajectory_to_dataset)
 
 

@@ -151,6 +151,28 @@ def test_plot_in_process(short_run, tmp_path, capsys):
     assert str(out) in capsys.readouterr().out
 
 
+def test_plot_of_a_results_file_with_no_finite_value_is_refused(short_run, tmp_path, capsys):
+    """A results file whose series are all NaN is refused in one line (exit 2, nothing
+    written) rather than plotted as a blank figure; one with some NaN still plots."""
+    from flexsat.io import load_results, save_results
+
+    _, nc, _ = short_run
+    ds = load_results(nc)
+    blank = ds.copy()
+    for name in ("pitch", "yaw", "roll", "tip_deflection"):
+        blank[name] = blank[name] * np.nan
+    save_results(blank, tmp_path / "blank.nc")
+    assert main(["plot", str(tmp_path / "blank.nc"), "--out", str(tmp_path / "b.png")]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert "blank.nc: pitch, yaw, roll, tip_deflection hold no finite value" in line, line
+    assert not (tmp_path / "b.png").exists()
+    gappy = ds.copy()
+    gappy["pitch"] = gappy["pitch"].where(gappy["time"] > gappy["time"][3])
+    save_results(gappy, tmp_path / "gappy.nc")
+    assert main(["plot", str(tmp_path / "gappy.nc"), "--out", str(tmp_path / "g.png")]) == 0
+    assert (tmp_path / "g.png").read_bytes()[:4] == b"\x89PNG"
+
+
 def test_modes_json_in_process(short_config, tmp_path, capsys):
     png = tmp_path / "modes.png"
     assert main(["modes", str(short_config), "--json", "--plot", str(png)]) == 0

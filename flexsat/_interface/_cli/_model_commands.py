@@ -161,7 +161,7 @@ def _linearize(args) -> int:
 
 
 def _plot(args) -> int:
-    from .._io import load_results, run_labels
+    from .._io import load_results, require_plottable, run_labels
     from .._plots import plot_runs, plot_trajectory
 
     first = Path(args.results[0])
@@ -177,10 +177,12 @@ def _plot(args) -> int:
         else [f"results file {i + 1}" for i in range(len(args.results))]
     )
     check_outputs({"--out": out}, dict(zip(names, args.results)))
-    if len(args.results) == 1:
-        print(_wrote(plot_trajectory(load_results(first), out)))
-        return EXIT_OK
     runs = {lab: load_results(r) for lab, r in zip(run_labels(args.results), args.results)}
+    for path, ds in zip(args.results, runs.values()):
+        require_plottable(ds, path)
+    if len(args.results) == 1:
+        print(_wrote(plot_trajectory(next(iter(runs.values())), out)))
+        return EXIT_OK
     print(_wrote(plot_runs(runs, out, interpolate=args.interpolate)))
     return EXIT_OK
 
