@@ -120,7 +120,8 @@ def test_layering_check_can_fail():
 
 def test_physics_imports_only_the_numerical_stack():
     allowed = {"jax", "equinox", "numpy", "flexsat", "__future__"}
-    stdlib = {"abc", "dataclasses", "functools", "inspect", "math", "warnings", "typing", "re"}
+    stdlib = {"abc", "contextvars", "dataclasses", "functools", "inspect", "math", "warnings"}
+    stdlib |= {"typing", "re"}
     found = set()
     for path in (PACKAGE / "_physics").rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._attitude import dcm_from_quat, nominal_dcm, quat_from_dcm, quat_multiply
-from ._checks import as_float_array, check_range
+from ._checks import as_float_array, check_range, check_shape
 from ._orbit import Orbit
 from ._satellite import Satellite
 
@@ -41,9 +41,20 @@ class InitialConditions(eqx.Module):
     def __check_init__(self):
         nominal_dcm(self.orientation)  # raises on an unknown orientation
         for name, v in (("attitude.angles", self.angles), ("attitude.rates", self.rates)):
-            if np.shape(v) != (3,):
-                raise ValueError(f"{name} must have 3 entries, got shape {np.shape(v)}")
+            check_shape(name, v, ((3,),), "must have 3 entries")
             check_range(name, v)
+        for name, v in (("attitude.modal_q", self.q), ("attitude.modal_qdot", self.qdot)):
+            if v is not None:
+                check_shape(name, v, ((np.size(v),),), "must be a vector of 4n entries")
+                check_range(name, v)
+
+
+def check_modal_start(ic: InitialConditions, n_coordinates: int) -> None:
+    """Raise ``ValueError`` unless the initial modal displacements and rates have
+    `n_coordinates` (4n) entries (a satellite's; the conditions alone do not know n)."""
+    for name, v in (("attitude.modal_q", ic.q), ("attitude.modal_qdot", ic.qdot)):
+        if v is not None:
+            check_shape(name, v, ((n_coordinates,),), f"must have 4n = {n_coordinates} entries")
 
 
 def _axis_quat(axis: int, angle):
@@ -72,9 +83,7 @@ def modal_start(ic: InitialConditions, n_coordinates: int):
 def initial_state(sat: Satellite, orbit: Orbit, ic: InitialConditions):
     """The flat state vector y0 (its layout: ``split_state``)."""
     big_n = sat.n_coordinates
-    for name, v in (("attitude.modal_q", ic.q), ("attitude.modal_qdot", ic.qdot)):
-        if v is not None and np.shape(v) != (big_n,):
-            raise ValueError(f"{name} must have 4n = {big_n} entries, got shape {np.shape(v)}")
+    check_modal_start(ic, big_n)
     quat = quat_from_angles(ic.angles[0], ic.angles[1], ic.angles[2], ic.orientation)
     dcm = dcm_from_quat(quat)
     nu0 = orbit.true_anomaly

@@ -13,7 +13,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ._checks import as_float_array, check_range, concrete
+from ._checks import as_float_array, check_range, check_shape, check_that
 
 EARTH_MU = 3.986004418e14  # m^3 / s^2
 EARTH_RADIUS = 6378137.0  # m, equatorial
@@ -42,6 +42,8 @@ class Orbit(eqx.Module):
     arg_perigee: jax.Array = eqx.field(converter=as_float_array, default=0.0)
 
     def __check_init__(self):
+        for name in _FIELDS:
+            check_shape(f"orbit.{name}", getattr(self, name), ((),), "must be a scalar")
         check_range("orbit.mu", self.mu, gt=0)
         check_range("orbit.semi_major_axis", self.semi_major_axis, gt=0)
         check_range("orbit.eccentricity", self.eccentricity, ge=0, lt=1)
@@ -49,12 +51,15 @@ class Orbit(eqx.Module):
         check_range("orbit.inclination", self.inclination, ge=0, le=float(jnp.pi))
         check_range("orbit.raan", self.raan)
         check_range("orbit.arg_perigee", self.arg_perigee)
-        a, e = concrete(self.semi_major_axis), concrete(self.eccentricity)
-        if a is not None and e is not None and a * (1 - e) <= EARTH_RADIUS:
-            raise ValueError(
+        check_that(
+            lambda xp, a, e: a * (1 - e) > EARTH_RADIUS,
+            (self.semi_major_axis, self.eccentricity),
+            lambda a, e: (
                 f"orbit: perigee radius a(1 - e) = {float(a * (1 - e)):.1f} m is below the Earth's "
                 f"radius {EARTH_RADIUS:.0f} m; raise orbit.semi_major_axis or lower orbit.eccentricity"
-            )
+            ),
+            f"orbit: the perigee radius a(1 - e) is below the Earth's radius {EARTH_RADIUS:.0f} m",
+        )
 
     @property
     def mean_motion(self):
@@ -110,6 +115,17 @@ class Orbit(eqx.Module):
         vscale = jnp.sqrt(self.mu / p)
         vel = rot @ jnp.stack([-vscale * s, vscale * (e + c), jnp.zeros_like(c)])
         return r * radial, vel, jnp.stack([along, normal, radial], axis=1)
+
+
+_FIELDS = (
+    "mu",
+    "semi_major_axis",
+    "eccentricity",
+    "true_anomaly",
+    "inclination",
+    "raan",
+    "arg_perigee",
+)
 
 
 def circular_orbit(orbit: Orbit) -> Orbit:

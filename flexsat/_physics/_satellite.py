@@ -10,8 +10,10 @@ hub's centre of mass P. With g the mounting angle and (R2, R1) the root offsets:
 g = 0 is a straight dumbbell along x3. All quantities SI (kg, m, N m^2, rad).
 
 Parameters are equinox Modules (pytrees): every array field can be differentiated or vmapped.
-Range checks run in ``__check_init__`` whenever the values are concrete (not under a JAX
-transformation) and raise a one-line ``ValueError`` naming the field and its allowed range.
+Range and shape checks run in ``__check_init__`` whenever the values are concrete (not under a
+JAX transformation) and raise a one-line ``ValueError`` naming the field and its allowed range.
+They are the one statement of each range: the entry points (``solve``, ``modes``, ...) run
+them again on their inputs (``_numerics/_inputs.py``), since ``eqx.tree_at`` bypasses them.
 """
 
 from __future__ import annotations
@@ -21,7 +23,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import as_float_array, as_optional_float_array, check_range, concrete
+from ._checks import (
+    as_float_array,
+    as_optional_float_array,
+    check_range,
+    check_shape,
+    check_that,
+)
 from ._modes import MODE_SHAPES
 
 
@@ -39,19 +47,21 @@ class Hub(eqx.Module):
     inertia: jax.Array = eqx.field(converter=as_float_array)
 
     def __check_init__(self):
+        check_shape("hub.mass", self.mass, _SCALAR, "must be a scalar")
         check_range("hub.mass", self.mass, gt=0)
-        if np.shape(self.inertia) != (3,):
-            raise ValueError(
-                f"hub.inertia must have 3 entries [J1, J2, J3], got shape {np.shape(self.inertia)}"
-            )
+        check_shape("hub.inertia", self.inertia, ((3,),), "must have 3 entries [J1, J2, J3]")
         check_range("hub.inertia", self.inertia, gt=0)
-        j = concrete(self.inertia)
-        if j is not None and any(
-            j[i] > j[(i + 1) % 3] + j[(i + 2) % 3] * (1 + 1e-12) for i in range(3)
-        ):
-            raise ValueError(
+        check_that(
+            lambda xp, j: xp.all(j <= xp.roll(j, -1) + xp.roll(j, -2) * (1 + 1e-12)),
+            (self.inertia,),
+            lambda j: (
                 f"hub.inertia = {j.tolist()}: each moment must be <= the sum of the other two"
-            )
+            ),
+            "hub.inertia is out of range: each moment must be <= the sum of the other two",
+        )
+
+
+_SCALAR = ((),)
 
 
 # Beyond any use (the assumed-mode series converges in a few modes), and a bound on the arrays a
@@ -96,19 +106,16 @@ class Booms(eqx.Module):
     root_damping: jax.Array = eqx.field(converter=as_float_array, default=0.0)
 
     def __check_init__(self):
+        for name in ("length", "mass", "tip_mass", "bending_stiffness", "mount_angle"):
+            check_shape(f"booms.{name}", getattr(self, name), _SCALAR, "must be a scalar")
         check_range("booms.length", self.length, gt=0)
         check_range("booms.mass", self.mass, gt=0)
         check_range("booms.tip_mass", self.tip_mass, ge=0)
         check_range("booms.bending_stiffness", self.bending_stiffness, gt=0)
         check_range("booms.mount_angle", self.mount_angle, gt=-np.pi / 2, le=np.pi / 2)
-        if np.shape(self.root_offset) != (2,):
-            raise ValueError(
-                f"booms.root_offset must be [R2, R1], got shape {np.shape(self.root_offset)}"
-            )
-        ro = concrete(self.root_offset)
-        if ro is not None:
-            check_range("booms.root_offset[R2]", ro[0])
-            check_range("booms.root_offset[R1]", ro[1], ge=0)
+        check_shape("booms.root_offset", self.root_offset, ((2,),), "must be [R2, R1]")
+        check_range("booms.root_offset[R2]", self.root_offset[0])
+        check_range("booms.root_offset[R1]", self.root_offset[1], ge=0)
         if (
             not isinstance(self.n_modes, (int, np.integer))
             or isinstance(self.n_modes, bool)
@@ -139,10 +146,12 @@ class Booms(eqx.Module):
         if self.root_stiffness is not None:
             check_range("booms.root_stiffness", self.root_stiffness, gt=0)
         check_range("booms.root_damping", self.root_damping, ge=0)
-        damping = concrete(self.root_damping)
-        if self.root_stiffness is None and damping is not None and np.any(damping != 0):
-            raise ValueError(
+        if self.root_stiffness is None:
+            message = (
                 "booms.root_damping needs booms.root_stiffness (a clamped root does not rotate)"
+            )
+            check_that(
+                lambda xp, c: xp.all(c == 0), (self.root_damping,), lambda c: message, message
             )
 
     @property

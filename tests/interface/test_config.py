@@ -311,7 +311,7 @@ def test_range_message_without_bounds():
     """A value with no bound but finiteness says just that (not "finite and finite")."""
     with pytest.raises(ValueError) as info:
         check_range("control.wheel_momentum", math.nan)
-    assert str(info.value) == "control.wheel_momentum = nan: must be finite"
+    assert str(info.value) == "control.wheel_momentum = nan: must be finite (it is NaN)"
     with pytest.raises(ValueError) as info:
         check_range("control.max_dipole", -1.0, gt=0, finite=False)
     assert str(info.value) == "control.max_dipole = -1.0: must be > 0"
