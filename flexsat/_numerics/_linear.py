@@ -49,6 +49,7 @@ from .._physics._dynamics import (
 from .._physics._observables import coordinate_names, tip_deflection
 from .._physics._orbit import Orbit, circular_orbit
 from .._physics._satellite import Satellite
+from ._inputs import check_model, guarded, refuse_traced
 
 
 def _rotvec_quat(v):
@@ -95,6 +96,7 @@ class Equilibrium(eqx.Module):
 def equilibrium(sat: Satellite, orbit: Orbit, orientation: str = "along_track", coeffs=None):
     """Solve for the relative equilibrium (differentiable, implicit derivatives)."""
     require_x64("equilibrium")
+    check_model("equilibrium", sat, orbit, in_program=False)
     coeffs = coefficients(sat) if coeffs is None else coeffs
     n_rate = circular_orbit(orbit).mean_motion
     quat_nom = jnp.asarray(quat_from_dcm(nominal_dcm(orientation)))
@@ -136,6 +138,7 @@ def state_matrix(
     **Returns:** `(A (6 + 2N + M, 6 + 2N + M), Equilibrium)`.
     """
     require_x64("state_matrix")
+    check_model("state_matrix", sat, orbit, in_program=False)
     coeffs = coefficients(sat)
     circ = circular_orbit(orbit)
     eq = equilibrium(sat, circ, orientation, coeffs)
@@ -180,7 +183,9 @@ def linearize(
     eigenvalues.
     """
     require_x64("linearize")
-    return _state_matrix_jit(sat, orbit, orientation, torque_law, tuple(loads))
+    traced = check_model("linearize", sat, orbit)
+    amat, eq = _state_matrix_jit(sat, orbit, orientation, torque_law, tuple(loads))
+    return guarded(amat, traced), eq
 
 
 _state_matrix_jit = eqx.filter_jit(state_matrix)
@@ -367,6 +372,8 @@ def modes(
     axis is analysed) or if the equilibrium is unstable.
     """
     require_x64("modes")
+    refuse_traced("modes", "use flexsat.linearize there (differentiable)", sat, orbit)
+    check_model("modes", sat, orbit)
     nominal_dcm(orientation)
     if float(orbit.eccentricity) > 0:
         warnings.warn(

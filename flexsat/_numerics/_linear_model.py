@@ -72,6 +72,7 @@ from .._physics._satellite import Booms, Satellite
 from .._physics._spring_modes import spring_mode_functions
 from .._version import __version__
 from ._exports import exported
+from ._inputs import check_model, refuse_traced
 from ._linear import equilibrium
 
 SCHEMA = "flexsat-linear-model-1"
@@ -441,6 +442,8 @@ def linear_model(
     **Raises:** ``ValueError`` for a magnetic damper or `grid_points` < 2.
     """
     require_x64("linear_model")
+    refuse_traced("linear_model", "use flexsat.linearize there (differentiable)", sat, orbit)
+    check_model("linear_model", sat, orbit)
     nominal_dcm(orientation)
     check_linearisable(torque_law, "linear_model", "linear model")
     if int(grid_points) != grid_points or grid_points < 2:

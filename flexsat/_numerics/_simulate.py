@@ -34,6 +34,7 @@ from .._physics._observables import state_observables
 from .._physics._orbit import Orbit
 from .._physics._satellite import Satellite
 from ._exports import exported
+from ._inputs import check_model, check_save_times, guarded, refuse_traced
 from ._monitor import BudgetError, HostMonitor
 from ._problem import MODEL_MARGIN, _out_of_range_event, _problem, _start_margin
 from ._progress import reporter
@@ -81,8 +82,16 @@ def solve(
 
     **Returns:** `(ys, result, num_steps)`: states (len(ts), 8 + 8n + M), diffrax's ``RESULTS`` code
     and the number of steps taken. Unreached saves are ``inf``.
+
+    **Raises:** ``ValueError`` (one line, naming the field) for a model out of the constructors'
+    ranges, a NaN, a wrong shape, or save times that are not finite or decrease; checked before
+    tracing. Under ``jit`` or ``vmap`` the same checks run inside the program, and an invalid
+    model fails with the field's message (``EquinoxRuntimeError``).
     """
     require_x64("solve")
+    traced = check_model("solve", sat, orbit, ic) + check_save_times(ts)
+    if traced:
+        ts = guarded(jnp.asarray(ts, float), traced)
     settings = resolve_settings(settings, rtol=rtol, atol=atol, solver=solver, max_steps=max_steps)
     return _solve(sat, orbit, ic, ts, settings, torque_law, tuple(loads), adjoint)[:3]
 
@@ -371,9 +380,11 @@ def simulate(
 
     **Returns:** a ``Trajectory``.
 
-    **Raises:** ``ValueError`` for bad input (a start outside the model's range, an explicit
-    solver whose stability alone needs more than ``max_steps``; ``PrecisionError`` if 64-bit JAX
-    is off); ``IntegrationError`` if the solver fails or cannot finish within ``max_steps``,
+    **Raises:** ``ValueError`` for bad input (a model out of the constructors' ranges, a NaN or a
+    wrong shape, named in one line; a start outside the model's range, an explicit
+    solver whose stability alone needs more than ``max_steps``; a call under ``jax.jit``,
+    ``vmap`` or ``grad``, where ``solve`` is the function to use; ``PrecisionError`` if 64-bit
+    JAX is off); ``IntegrationError`` if the solver fails or cannot finish within ``max_steps``,
     saying the time reached and why; ``KeyboardInterrupt`` within a fraction of a second of a
     Ctrl-C, also while XLA integrates.
 
@@ -381,7 +392,19 @@ def simulate(
     satellite (the classical gravity-gradient stability conditions on its inertia).
     """
     require_x64("simulate")
+    refuse_traced(
+        "simulate",
+        "use flexsat.solve there (pure, differentiable and vmappable; simulate checks and "
+        "reports on the host)",
+        sat,
+        orbit,
+        ic,
+        duration_s,
+        orbits,
+        saves,
+    )
     ic = InitialConditions() if ic is None else ic
+    check_model("simulate", sat, orbit, ic)
     duration_s = run_length_s(orbit, duration_s=duration_s, orbits=orbits, saves=saves)
     settings = resolve_settings(settings, rtol=rtol, atol=atol, solver=solver, max_steps=max_steps)
     ts = np.linspace(0.0, float(duration_s), int(saves))

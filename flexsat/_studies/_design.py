@@ -35,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._numerics._inputs import check_model
 from .._numerics._parameters import (
     get_vector,
     labels,
@@ -144,6 +145,7 @@ def design_problem(
     """
     require_x64("design_problem")
     model = model_tuple(sat, orbit, ic)
+    check_model("design_problem", *model)
     if objective not in OBJECTIVES:
         raise ValueError(
             f"design.objective = {objective!r}: must be one of {', '.join(OBJECTIVES)}"
@@ -338,6 +340,7 @@ def design(
     a message; the last feasible-most point is returned.
     """
     require_x64("design")
+    check_model("design", *problem.base)
     x0 = np.asarray(get_vector(problem.base, problem.params))
     transform = make_transform(problem.params, x0, bounds)
     opt = optimizer_by_name(optimizer, float(learning_rate))

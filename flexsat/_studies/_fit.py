@@ -36,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._numerics._inputs import check_model
 from .._numerics._parameters import (
     Parameter,
     Transform,
@@ -413,6 +414,7 @@ def fit(
     """
     require_x64("fit")
     model = model_tuple(sat, orbit, ic)
+    check_model("fit", *model)
     prm: list[Parameter] = parse_parameters(params, model)
     if isinstance(data, Observations):
         obs = data

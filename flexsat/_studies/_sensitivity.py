@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._numerics._inputs import check_model
 from .._numerics._linear import equilibrium
 from .._numerics._parameters import (
     PHYSICAL_PARAMETERS,
@@ -77,6 +78,7 @@ def natural_frequencies(sat, orbit, orientation: str = "along_track"):
     """The 3 + 4n natural frequencies |lambda| (rad/s), ascending, of the oscillatory modes
     (one per conjugate pair; differentiable for distinct eigenvalues)."""
     require_x64("natural_frequencies")
+    check_model("natural_frequencies", sat, orbit, in_program=False)
     amat, _ = smooth_state_matrix(sat, orbit, orientation)
     lam = jnp.linalg.eigvals(amat)
     n_dof = 3 + 4 * sat.n_modes
@@ -297,6 +299,7 @@ def sensitivity(
     """
     require_x64("sensitivity")
     model = model_tuple(sat, orbit, ic)
+    check_model("sensitivity", *model)
     if isinstance(outputs, str):
         outputs = [s.strip() for s in outputs.split(",") if s.strip()]
     outputs = tuple(outputs)

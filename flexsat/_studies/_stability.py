@@ -50,6 +50,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._numerics._inputs import check_model
 from .._numerics._linear import state_matrix
 from .._numerics._parameters import REGISTRY, parse_parameters, set_vector
 from .._physics._checks import require_x64
@@ -277,6 +278,7 @@ def stability_map(
     **Raises:** ``ValueError`` for unknown or unsuitable parameter names.
     """
     require_x64("stability_map")
+    check_model("stability_map", sat, orbit)
     law = torque_law_or_none(torque_law)
     names = tuple(grid)
     _check_names(names, sat, orbit, law)
