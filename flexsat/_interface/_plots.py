@@ -374,25 +374,25 @@ def plot_stability(result: StabilityMap, path, title: str | None = None) -> Path
     return Path(path)
 
 
-# Units of the observables as plotted: (unit, conversion from SI).
-_OBS_UNITS = {
+# The observables a fit figure draws, each in its one display unit (the terminal's too; files
+# keep SI): angles in deg, tip deflections in mm. A fit to other variables (omega, modal_q,
+# modal_qdot: internal states) is judged by these; the title names the ones not drawn.
+_FIT_OBSERVABLES = {
     "pitch": ("deg", np.degrees),
     "yaw": ("deg", np.degrees),
     "roll": ("deg", np.degrees),
-    "omega": ("deg/s", np.degrees),
-    "tip_deflection": ("m", lambda x: x),
-    "modal_q": ("m", lambda x: x),
-    "modal_qdot": ("m/s", lambda x: x),
+    "tip_deflection": ("mm", lambda x: 1e3 * np.asarray(x)),
 }
-# How each curve of a fit figure is drawn: the guess thin and dashed, the fit solid.
+# How each curve of a fit figure is drawn: the guess dashed and translucent, on top of the fit
+# (a good guess lies on the fit and would otherwise be hidden under it).
 _CURVE_STYLES = {
-    "initial guess": {"color": "tab:orange", "ls": "--", "lw": 1.0, "alpha": 0.9},
-    "fit": {"color": "tab:blue", "ls": "-", "lw": 1.6},
+    "initial guess": {"color": "tab:orange", "ls": "--", "lw": 1.3, "alpha": 0.85, "zorder": 4},
+    "fit": {"color": "tab:blue", "ls": "-", "lw": 1.6, "zorder": 3},
 }
 
 
 def plot_fit(obs, curves: dict, times, path: str | Path, fit_at_data: dict | None = None) -> Path:
-    """The data of a fit against model curves, and the residuals, two panels per variable.
+    """The observed and modelled observables of a fit, and the residuals, two panels each.
 
     **Arguments:** `obs` the ``Observations``; `curves` {label: observables dict}, e.g. the
     initial guess and the fitted model (``flexsat._studies._fit.predicted_observables``) on
@@ -400,60 +400,95 @@ def plot_fit(obs, curves: dict, times, path: str | Path, fit_at_data: dict | Non
     ``obs.times`` (the residual panel's data minus fit; without it, the ``"fit"`` curve
     interpolated to the data times, or no residual panel if there is no ``"fit"`` curve).
 
-    Data are black dots, the initial guess a dashed orange line, the fit a solid blue line;
-    every axis names its unit (angles in deg, rates in deg/s, displacements in m).
+    The panels are the observed ones of pitch, yaw, roll (deg) and the tip deflection (mm; the
+    components along the body axes that move), each with its residual panel (data - fit)
+    below; variables fitted but not drawn (``omega``, ``modal_q``, ...) are named in the title.
+    Data are dots, the initial guess a dashed line drawn over the fit's solid line.
     """
     _save(fit_figure(obs, curves, times, fit_at_data), path)
     return Path(path)
 
 
+def _components(name: str, a, t_len: int) -> tuple[np.ndarray, list[str]]:
+    """`a` as (time, component) columns and their names (a tip deflection: boom and body axis)."""
+    a = np.asarray(a, dtype=float).reshape(t_len, -1)
+    if name != "tip_deflection":
+        return a, [name]
+    return a, [f"boom {b + 1} x{k + 1}" for b in range(2) for k in range(3)]
+
+
 def fit_figure(obs, curves: dict, times, fit_at_data: dict | None = None) -> Figure:
     """The figure of ``plot_fit`` (not written)."""
-    names = obs.variables
-    t = np.asarray(obs.times)
-    times = np.asarray(times)
-    if fit_at_data is None and "fit" in curves:
+    t, times = np.asarray(obs.times), np.asarray(times)
+    names = [n for n in _FIT_OBSERVABLES if n in obs.values]
+    hidden = [n for n in obs.variables if n not in _FIT_OBSERVABLES]
+    fit_curve = curves.get("fit")
+    if not names:  # fitted to internal states only: the model's observables, without data
+        names = [n for n in _FIT_OBSERVABLES if all(n in c for c in curves.values())]
+    if fit_at_data is None and fit_curve is not None:
         fit_at_data = {}
         for name in names:
-            c = np.asarray(curves["fit"][name]).reshape(len(times), -1)
-            fit_at_data[name] = np.stack(
-                [np.interp(t, times, c[:, k]) for k in range(c.shape[1])], axis=1
-            )
-    rows = 2 if fit_at_data is not None else 1
-    fig = Figure(figsize=(9.0, 2.2 * rows * len(names) + 1.0), layout="constrained")
+            c = np.asarray(fit_curve[name]).reshape(len(times), -1)
+            fit_at_data[name] = np.stack([np.interp(t, times, col) for col in c.T], axis=1)
+    rows = 2 if fit_at_data is not None and any(n in obs.values for n in names) else 1
+    fig = Figure(
+        figsize=(9.0, 0.8 + (2.6 if rows == 2 else 1.9) * len(names)), layout="constrained"
+    )
     FigureCanvasAgg(fig)
-    ratios = [3, 1.4] * len(names) if rows == 2 else [1] * len(names)
+    ratios = [3, 1.1] * len(names) if rows == 2 else [1] * len(names)
     axes = np.atleast_1d(
         fig.subplots(rows * len(names), 1, sharex=True, gridspec_kw={"height_ratios": ratios})
     )
-    extra = ({"ls": ":", "lw": 1.0}, {"ls": "-.", "lw": 1.0})
     for j, name in enumerate(names):
         ax = axes[rows * j]
-        unit, conv = _OBS_UNITS.get(name, ("SI", lambda x: x))
-        v = conv(np.asarray(obs.values[name]).reshape(len(t), -1))
-        w = np.asarray(obs.weights[name]).reshape(len(t), -1)
-        for k in range(v.shape[1]):
-            ok = w[:, k] > 0
-            ax.plot(
-                t[ok], v[ok, k], ".", ms=3, color="k", alpha=0.6, label="data" if k == 0 else None
-            )
-            for i, (label, curve) in enumerate(curves.items()):
-                c = conv(np.asarray(curve[name]).reshape(len(times), -1)[:, k])
-                style = _CURVE_STYLES.get(label, extra[i % 2])
-                ax.plot(times, c, label=label if k == 0 else None, **style)
-        ax.set_ylabel(f"{name} ({unit})")
-        ax.legend(loc="upper right", fontsize="small")
+        unit, conv = _FIT_OBSERVABLES[name]
+        model = {lab: _components(name, conv(c[name]), len(times))[0] for lab, c in curves.items()}
+        if name in obs.values:
+            v, labels = _components(name, conv(obs.values[name]), len(t))
+            w = np.asarray(obs.weights[name]).reshape(len(t), -1) > 0
+        else:
+            v, labels = _components(name, conv(next(iter(curves.values()))[name]), len(times))
+            w = np.zeros((len(t), v.shape[1]), bool)
+        # The components that move (a tip's axial shortening is second order: left out).
+        span = np.ptp(np.concatenate([v[w.any(axis=1)], *model.values()]), axis=0)
+        shown = [k for k in range(v.shape[1]) if span[k] > 1e-3 * max(span.max(), 1e-300)]
+        one = len(shown) == 1
+        for n_k, k in enumerate(shown):
+            colour = "k" if one else f"C{n_k}"
+            data_label = "data" if one else None
+            ax.plot(t[w[:, k]], v[w[:, k], k], ".", ms=3, color=colour, zorder=5, label=data_label)
+            for lab, c in model.items():
+                style = {
+                    **_CURVE_STYLES.get(lab, {"ls": ":"}),
+                    **({} if one else {"color": colour}),
+                }
+                label = lab if one else (labels[k] if lab == "fit" else None)
+                ax.plot(times, c[:, k], **style, label=label)
+        if not one:  # the kinds of curve, in grey beside the components' colours
+            kinds = {"data": {"ls": "none", "marker": "."}, **_CURVE_STYLES}
+            for lab in ("data", *model):
+                style = {
+                    s: x for s, x in kinds.get(lab, {"ls": ":"}).items() if s in ("ls", "marker")
+                }
+                ax.plot([], [], color="0.3", label=lab, **style)
+        ax.set_ylabel(f"{name.replace('_', ' ')} ({unit})")
+        ax.legend(loc="upper right", fontsize="small", ncols=1 if one else 2)
         ax.grid(True, alpha=0.3)
         if rows == 2:
             ax_r = axes[rows * j + 1]
-            f = conv(np.asarray(fit_at_data[name]).reshape(len(t), -1))
-            for k in range(v.shape[1]):
-                ok = w[:, k] > 0
-                ax_r.plot(t[ok], v[ok, k] - f[ok, k], ".", ms=3, color="tab:blue")
+            if name in obs.values:
+                f = _components(name, conv(fit_at_data[name]), len(t))[0]
+                for n_k, k in enumerate(shown):
+                    ok = w[:, k]
+                    colour = "tab:blue" if one else f"C{n_k}"
+                    ax_r.plot(t[ok], v[ok, k] - f[ok, k], ".", ms=3, color=colour)
             ax_r.axhline(0.0, color="0.5", lw=0.8)
             ax_r.set_ylabel(f"data - fit ({unit})", fontsize="small")
             ax_r.grid(True, alpha=0.3)
-    axes[0].set_title("fit: data, initial guess and fitted model; residuals (data - fit) below")
+    title = "fit: data, initial guess (dashed) and fitted model; residuals (data - fit) below"
+    if hidden:
+        title += "\nalso fitted, not drawn: " + ", ".join(hidden)
+    axes[0].set_title(title)
     axes[-1].set_xlabel("time (s)")
     return fig
 

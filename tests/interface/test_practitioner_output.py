@@ -1,0 +1,71 @@
+"""What a practitioner reads: figures, terminal summaries and progress say one unit per quantity,
+show the observables, mean what their labels say, and inform rather than alarm.
+
+Every test here is cheap: synthetic inputs where the output's form is what is checked, and the
+smallest model runs where a real run is needed.
+"""
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from flexsat._studies._fit import observations
+from flexsat.plots import fit_figure, plot_fit
+
+T = np.linspace(0.0, 300.0, 31)
+TIMES = np.linspace(0.0, 300.0, 121)
+
+
+def _observables(t, scale=1.0):
+    """Every observable a fit may use (n = 1: 4 modal coordinates), on `t`."""
+    s = scale * np.sin(t / 40.0)
+    tip = np.zeros((len(t), 2, 3))
+    tip[:, 0, 0], tip[:, 1, 0], tip[:, 0, 1], tip[:, 1, 1] = 1e-3 * s, -1e-3 * s, 4e-4 * s, 4e-4 * s
+    return {
+        "pitch": 0.01 * s,
+        "yaw": 0.002 * s,
+        "roll": 0.003 * s,
+        "omega": 1e-4 * np.stack([s, s, s], axis=1),
+        "modal_q": 1e-3 * np.stack([s] * 4, axis=1),
+        "modal_qdot": 1e-5 * np.stack([s] * 4, axis=1),
+        "tip_deflection": tip,
+    }
+
+
+@pytest.fixture(scope="module")
+def fit_inputs():
+    obs = observations(T, _observables(T), n_coordinates=4)
+    curves = {"initial guess": _observables(TIMES, 1.1), "fit": _observables(TIMES)}
+    return obs, curves, _observables(T)
+
+
+def test_fit_figure_shows_observables_with_residuals_in_display_units(fit_inputs, tmp_path):
+    obs, curves, at_data = fit_inputs
+    fig = fit_figure(obs, curves, TIMES, at_data)
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    # Four observables, each over its residual panel; no internal state drawn.
+    assert labels == [
+        "pitch (deg)",
+        "data - fit (deg)",
+        "yaw (deg)",
+        "data - fit (deg)",
+        "roll (deg)",
+        "data - fit (deg)",
+        "tip deflection (mm)",
+        "data - fit (mm)",
+    ]
+    assert "modal_q" in fig.axes[0].get_title()  # named as fitted, not drawn
+    # The tip panel's values are mm (boom 1 x1's data peak is 1e-3 m), and its residuals zero.
+    tip, tip_res = fig.axes[6], fig.axes[7]
+    data = [x for x in tip.get_lines() if x.get_marker() == "." and len(x.get_xdata())]
+    assert max(np.max(np.abs(x.get_ydata())) for x in data) == pytest.approx(1.0, rel=0.01)
+    assert all(np.allclose(x.get_ydata(), 0.0) for x in tip_res.get_lines()[:-1])
+    # The initial guess: its own style, drawn over the fit.
+    pitch = {x.get_label(): x for x in fig.axes[0].get_lines()}
+    guess, fitted = pitch["initial guess"], pitch["fit"]
+    assert guess.get_linestyle() != fitted.get_linestyle()
+    assert guess.get_zorder() > fitted.get_zorder() and guess.get_alpha() < 1.0
+    # A sane size: the PNG as written.
+    png = plot_fit(obs, curves, TIMES, tmp_path / "fit.png", at_data)
+    height, width = imread(png).shape[:2]
+    assert height <= 1600 and width <= 1600
