@@ -91,7 +91,7 @@ def trajectory_figure(ds) -> Figure:
             ("x1", np.tile([1.0, 0.0, 0.0], (2, 1))),
             ("x2", np.tile([0.0, 1.0, 0.0], (2, 1))),
         ]
-    scale, unit = (1e3, "mm") if np.nanmax(np.abs(defl), initial=0.0) < 1.0 else (1.0, "m")
+    scale, unit = 1e3, "mm"  # the terminal's unit too (files keep m)
     for label, dirs in directions:
         for b in range(defl.shape[1]):
             component = np.einsum("ti,i->t", defl[:, b], dirs[b])
@@ -160,10 +160,10 @@ def common_time_grid(runs: dict, interpolate: bool = False) -> np.ndarray:
 
 
 def _run_series(ds, name: str, t) -> np.ndarray:
-    """A run's series (pitch, yaw, roll in deg, unwrapped; tip_deflection: |boom 1| in m) on `t`."""
+    """A run's series on `t`: pitch, yaw, roll in deg (unwrapped); tip_deflection: |boom 1| (mm)."""
     tr = np.asarray(ds["time"], dtype=float)
     if name == "tip_deflection":
-        v = tip_deflection_norm(np.asarray(ds["tip_deflection"], dtype=float))[:, 0]
+        v = 1e3 * tip_deflection_norm(np.asarray(ds["tip_deflection"], dtype=float))[:, 0]
     else:
         v = np.degrees(_unwrapped(ds[name]))
     if v.shape == t.shape and np.array_equal(tr, t):
@@ -179,7 +179,7 @@ def plot_runs(runs: dict, path: str | Path, interpolate: bool = False) -> Path:
     interpolation; ``common_time_grid``), else such runs are refused.
 
     Left column: pitch, yaw, roll (deg, unwrapped) and the magnitude of boom 1's tip deflection
-    (m) of every run; right column: each later run minus the first, on the common time grid.
+    (mm) of every run; right column: each later run minus the first, on the common time grid.
 
     **Raises:** ``ValueError`` for fewer than two runs or mismatched time grids.
     """
@@ -199,7 +199,7 @@ def runs_figure(runs: dict, interpolate: bool = False) -> Figure:
         x, x_label = t / next(iter(periods)), "time (orbits)"
     else:
         x, x_label = t, "time (s)"
-    names = (("pitch", "deg"), ("yaw", "deg"), ("roll", "deg"), ("tip_deflection", "m"))
+    names = (("pitch", "deg"), ("yaw", "deg"), ("roll", "deg"), ("tip_deflection", "mm"))
     fig = Figure(figsize=(12.0, 10.0), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(len(names), 2, sharex=True)

@@ -72,8 +72,14 @@ def summarize_monte_carlo(ds) -> dict:
     }
 
 
+# The printed report's unit of a quantity the summary (and its JSON) gives in SI: the unit of
+# the terminal and the figures (a tip deflection in mm, as the report's histogram).
+_PRINTED = {"m": ("mm", 1e3)}
+
+
 def monte_carlo_report(ds) -> str:
-    """The printed report of a Monte Carlo dataset."""
+    """The printed report of a Monte Carlo dataset (tip deflections in mm; the summary's JSON
+    keeps m)."""
     s = summarize_monte_carlo(ds)
     lines = [
         f"samples      {s['ran']} of {s['samples']} run"
@@ -97,10 +103,11 @@ def monte_carlo_report(ds) -> str:
         + f"{'max':>11}",
     ]
     for name, row in s["statistics"].items():
+        unit, scale = _PRINTED.get(row["unit"], (row["unit"], 1.0))
         lines.append(
-            f"{name:<34}{row['unit']:>5}"
-            + "".join(f"{row[f'p{p}']:>11.4g}" for p in PERCENTILES)
-            + f"{row['max']:>11.4g}"
+            f"{name:<34}{unit:>5}"
+            + "".join(f"{scale * row[f'p{p}']:>11.4g}" for p in PERCENTILES)
+            + f"{scale * row['max']:>11.4g}"
         )
     return "\n".join(lines)
 

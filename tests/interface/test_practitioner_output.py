@@ -69,3 +69,65 @@ def test_fit_figure_shows_observables_with_residuals_in_display_units(fit_inputs
     png = plot_fit(obs, curves, TIMES, tmp_path / "fit.png", at_data)
     height, width = imread(png).shape[:2]
     assert height <= 1600 and width <= 1600
+
+
+SHORT_TOML = """\
+[booms]
+modes = 1
+
+[simulation]
+orbits = 0.05
+saves = 21
+"""
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    """``flexsat simulate`` in process on the shortest run: its stdout, its outputs, and the
+    seconds the call took as measured around it."""
+    import contextlib
+    import io
+    import time
+
+    from flexsat.cli import main
+
+    out = tmp_path_factory.mktemp("simulate")
+    (out / "short.toml").write_text(SHORT_TOML)
+    argv = ["simulate", str(out / "short.toml"), "--out", str(out / "r.nc")]
+    argv += ["--plot", str(out / "r.png"), "--no-progress"]
+    stdout = io.StringIO()
+    start = time.perf_counter()
+    with contextlib.redirect_stdout(stdout):
+        status = main(argv)
+    seconds = time.perf_counter() - start
+    assert status == 0
+    return stdout.getvalue(), out / "r.nc", seconds
+
+
+def _line(text: str, start: str) -> str:
+    (line,) = [x for x in text.splitlines() if x.startswith(start)]
+    return line
+
+
+def test_simulate_summary_gives_tip_deflection_in_the_plots_unit(simulated):
+    from flexsat.io import load_results
+    from flexsat.plots import trajectory_figure
+
+    text, nc, _ = simulated
+    ds = load_results(nc)
+    value, unit = _line(text, "max |tip deflection|").split()[-2:]
+    tip_axis = trajectory_figure(ds).axes[1].get_ylabel()
+    assert unit == "mm" and tip_axis == "tip deflection (mm)"
+    assert ds["tip_deflection"].attrs["units"] == "m"  # the file keeps SI, and says so
+    largest = np.max(np.linalg.norm(ds["tip_deflection"].values, axis=-1))
+    assert float(value) == pytest.approx(1e3 * largest, rel=1e-3)  # printed to 4 digits
+
+
+def test_simulate_wall_time_is_the_whole_command(simulated):
+    text, _, seconds = simulated
+    line = _line(text, "wall time")
+    reported = float(line.split()[2])
+    # The whole call, measured around main(): only the print after the clock is read is left
+    # out (a few ms; 5% leaves room for a slow machine).
+    assert 0.95 * seconds <= reported <= seconds
+    assert "whole command" in line and "compilation included" not in line

@@ -7,14 +7,13 @@ inside the commands, so that ``flexsat --help`` and ``flexsat config`` start wit
 from __future__ import annotations
 
 import sys
-import time
 import warnings
 from pathlib import Path
 
 from .._files import check_outputs
 from .._messages import show_warnings
 from ._exit_status import EXIT_OK
-from ._output import _note_loads, _wrote
+from ._output import _note_loads, _wall_time_line, _wrote
 from ._parser import _progress
 
 
@@ -32,32 +31,31 @@ def _simulate(args) -> int:
         {"--out": out, "--plot": None if args.no_plot else args.plot}, {"config": args.config}
     )
     progress = _progress(args, args.progress)
-    start = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         traj = simulate(
             cfg.satellite, cfg.orbit, cfg.initial, progress=progress, **cfg.simulate_kwargs()
         )
     show_warnings(caught)
-    wall = time.perf_counter() - start
     ds = traj.to_xarray()
     io.save_results(ds, out)
     _wrote(out)
     duration = float(traj.time[-1])
+    max_tip = float(max_tip_deflection_norm(traj.tip_deflection).max())  # m; printed in mm
     lines = [
         f"duration     {duration:.6g} s ({duration / float(cfg.orbit.period):.4g} orbits), "
         + f"{len(traj.time)} saves",
         f"steps        {traj.num_steps} ({cfg.solver}, rtol {cfg.rtol:g}, atol {cfg.atol:g})"
         + (f": {traj.stats}" if args.verbose and traj.stats else ""),
         f"max |pitch|  {np.degrees(np.abs(traj.pitch).max()):.4g} deg",
-        f"max |tip deflection| {float(max_tip_deflection_norm(traj.tip_deflection).max()):.4g} m",
-        f"wall time    {wall:.2f} s (compilation included)",
+        f"max |tip deflection| {1e3 * max_tip:.4g} mm",
         f"results      {out}",
     ]
     if not args.no_plot:
         from .._plots import plot_trajectory
 
         lines.append(f"plot         {_wrote(plot_trajectory(ds, args.plot))}")
+    lines.append(_wall_time_line())
     print("\n".join(lines))
     return EXIT_OK
 
@@ -102,7 +100,8 @@ def _modes(args) -> int:
             print(f"{i:>3}  {f:12.6g}  {f / n_rate:10.5g}  {z:10.3g}  {lab}")
     tip = result.as_dict()["equilibrium_tip_deflection_m"]
     print(
-        "equilibrium tip deflection of boom 1 (m, body axes): " + ", ".join(f"{x:.4g}" for x in tip)
+        "equilibrium tip deflection of boom 1 (mm, body axes): "
+        + ", ".join(f"{1e3 * x:.4g}" for x in tip)
     )
     print("equilibrium: " + ("stable" if result.stable else "UNSTABLE"))
     return EXIT_OK

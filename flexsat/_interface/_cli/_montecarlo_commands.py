@@ -7,14 +7,13 @@ inside the commands, so that ``flexsat --help`` and ``flexsat config`` start wit
 
 from __future__ import annotations
 
-import time
 import warnings
 from pathlib import Path
 
 from .._files import check_inputs_outside, check_outputs
 from .._messages import show_warning
 from ._exit_status import EXIT_OK
-from ._output import _wrote
+from ._output import _wall_time_line, _wrote
 from ._parser import _progress
 
 
@@ -46,7 +45,6 @@ def _montecarlo(args) -> int:
         raw["montecarlo"] = dataclasses.replace(cfg.montecarlo, **overrides).to_table()
         cfg = _config.parse_config(raw)
     progress = _progress(args, args.progress)
-    start = time.perf_counter()
     with warnings.catch_warnings():
         # The runner's warnings (chunks repaired, a faster solver) as one line each, at once.
         warnings.simplefilter("always")
@@ -59,12 +57,11 @@ def _montecarlo(args) -> int:
             progress=progress,
             overwrite=args.overwrite,
         )
-    wall = time.perf_counter() - start
     result = ds["result"].values
     print(
         f"samples      {int((result >= 0).sum())} of {ds.attrs['samples']} done, "
         f"{int((result > 0).sum())} failed\n"
-        f"wall time    {wall:.2f} s (this invocation, compilation included)\n"
+        f"{_wall_time_line()}\n"
         f"results      {args.out}  (next: flexsat report {args.out})"
     )
     return EXIT_OK

@@ -1,5 +1,6 @@
 """Console output of the command line: the files an invocation writes (named again if it is
-interrupted), its notes on stderr and the ``--verbose`` count of the compilation cache.
+interrupted), its wall time, its notes on stderr and the ``--verbose`` count of the compilation
+cache.
 
 One-line errors and warnings are formatted in one place, ``flexsat._interface._messages``.
 """
@@ -7,9 +8,23 @@ One-line errors and warnings are formatted in one place, ``flexsat._interface._m
 from __future__ import annotations
 
 import sys
+import time
 
 # The files this invocation has finished writing (for the message of an interruption).
 _WRITTEN: list[str] = []
+# When this invocation began (``main``'s first line), for the summaries' wall time.
+_STARTED = [time.perf_counter()]
+
+
+def _start_clock() -> None:
+    _STARTED[0] = time.perf_counter()
+
+
+def _wall_time_line() -> str:
+    """The summaries' ``wall time`` line: the whole command so far, from ``main``'s start (the
+    interpreter's own start-up, about 0.1 s, before it), as a shell's ``time`` measures it."""
+    seconds = time.perf_counter() - _STARTED[0]
+    return f"wall time    {seconds:.2f} s (the whole command: set-up, compilation, run, files)"
 
 
 def _wrote(path) -> str:

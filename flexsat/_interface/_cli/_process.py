@@ -13,7 +13,7 @@ from .._messages import error_line
 from ._exit_status import EXIT_INTEGRATION, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, EXIT_USAGE
 from ._model_commands import _config_cmd, _linearize, _modes, _plot, _simulate
 from ._montecarlo_commands import _montecarlo, _report
-from ._output import _print_cache_counts, _written
+from ._output import _print_cache_counts, _start_clock, _written
 from ._parser import _parser
 from ._signals import _SIGNALLED, Terminated, _in_worker_thread, _on_signal
 from ._study_commands import _design_cmd, _fit_cmd, _sensitivity_cmd, _stability_cmd
@@ -36,6 +36,7 @@ _COMMANDS = {
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (0 ok, 1 integration failed, 2 bad input)."""
+    _start_clock()
     parser = _parser()
     args = parser.parse_args(argv)
     if args.version:
