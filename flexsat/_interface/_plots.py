@@ -13,6 +13,7 @@ import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from ._files import atomic_output
 from .._physics._observables import tip_deflection_norm
@@ -294,6 +295,8 @@ def plot_monte_carlo(ds, path: str | Path) -> Path:
     mpe = np.degrees(np.asarray(ds["max_pointing_error"].values)[ok])
     ax.hist(mpe, bins=max(5, min(50, int(np.sqrt(max(len(mpe), 1))) * 2)), color="C2")
     ax.set(xlabel="max pointing error (deg)", ylabel="samples", title="max pointing error")
+    for ax in (axes[0, 1], axes[1, 0]):  # sample counts: whole numbers
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax = axes[1, 1]
     p = s["capture_probability"]
     lo, hi = s["capture_probability_95"]

@@ -131,3 +131,53 @@ def test_simulate_wall_time_is_the_whole_command(simulated):
     # out (a few ms; 5% leaves room for a slow machine).
     assert 0.95 * seconds <= reported <= seconds
     assert "whole command" in line and "compilation included" not in line
+
+
+def _monte_carlo_dataset(n=3):
+    """A finished Monte Carlo store's dataset, as ``open_monte_carlo`` gives it (n samples)."""
+    import xarray as xr
+
+    rng = np.random.default_rng(0)
+    t = np.linspace(0.0, 600.0, 5)
+    sample = ("sample",)
+    return xr.Dataset(
+        {
+            "result": (sample, np.zeros(n, int)),
+            "captured": (sample, np.ones(n, bool)),
+            "failure": (sample, np.array([""] * n, dtype=object)),
+            "max_pointing_error": (sample, 0.01 + 0.001 * rng.random(n)),
+            "rms_pointing_error": (sample, 0.005 + 0.001 * rng.random(n)),
+            "final_libration_amplitude": (sample, 0.004 + 0.001 * rng.random(n)),
+            "max_tip_deflection": (sample, 2e-3 + 1e-4 * rng.random(n)),
+            "num_steps": (sample, np.full(n, 100)),
+            "pointing_error": (("sample", "time"), 0.01 * rng.random((n, len(t)))),
+        },
+        coords={"time": t},
+        attrs={"samples": n, "orbital_period_s": 6000.0, "capture_threshold_rad": 0.1},
+    )
+
+
+def test_monte_carlo_histograms_count_in_whole_samples(tmp_path, monkeypatch):
+    from flexsat._interface import _plots
+
+    figures = []
+    save = _plots._save
+    monkeypatch.setattr(_plots, "_save", lambda fig, path: (figures.append(fig), save(fig, path)))
+    _plots.plot_monte_carlo(_monte_carlo_dataset(), tmp_path / "mc.png")
+    (fig,) = figures
+    counts = [ax for ax in fig.axes if ax.get_ylabel() == "samples"]
+    assert len(counts) == 2
+    for ax in counts:  # 3 samples: a default locator would tick 0, 0.25, 0.5, ...
+        ticks = ax.get_yticks()
+        assert np.allclose(ticks, np.round(ticks)), ticks
+
+
+def test_monte_carlo_report_prints_tip_deflection_in_mm():
+    from flexsat._studies._report import monte_carlo_report, summarize_monte_carlo
+
+    ds = _monte_carlo_dataset()
+    row = _line(monte_carlo_report(ds), "max_tip_deflection").split()
+    assert row[1] == "mm"
+    assert float(row[-1]) == pytest.approx(1e3 * ds["max_tip_deflection"].values.max(), rel=1e-3)
+    # The JSON summary (a file) keeps its unit, m, and says so.
+    assert summarize_monte_carlo(ds)["statistics"]["max_tip_deflection"]["unit"] == "m"
