@@ -123,14 +123,30 @@ def test_summaries_only_study(tmp_path):
     assert np.all(np.isfinite(ds["max_pointing_error"].values))
 
 
-def test_fallback_to_adaptive_steps_measures_the_explicit_solver(monkeypatch):
+def test_fallback_to_adaptive_steps_measures_the_explicit_solver(monkeypatch, tmp_path):
     # No fixed step count is accepted (a zero tolerance): the plan falls back to adaptive steps
-    # and its note gives the explicit reference's step count on the same chunk.
+    # and its note gives the explicit reference's step count on the same chunk. The note is
+    # information (what was chosen and why), printed beside the progress, not a warning.
+    import re
+    import warnings
+
     monkeypatch.setattr(mc, "probe_tolerances", lambda rtol: (0.0, 0.0))
     text = STUDY.format(step="fixed").replace("seed = 3", "seed = 4")
+    text = text.replace("samples = 24", "samples = 8")  # the first chunk only
     mc.step_plan.cache_clear()
-    plan = mc.step_plan(text)
+    lines = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ds = fs.monte_carlo(text, tmp_path / "f.zarr", progress=lines.append)
     mc.step_plan.cache_clear()
+    plan = mc.StepPlan.from_attrs(ds.attrs)
     assert plan.fixed_steps == 0 and math.isinf(plan.error_ratio_limit)
-    assert "did not reproduce" in plan.note and "solver = 'dopri8' takes" in plan.note
     assert plan.probe_adaptive_steps > 0
+    assert re.fullmatch(
+        rf"step plan: adaptive steps, a median {plan.probe_adaptive_steps} per run \(fixed steps "
+        r"at fewer did not reproduce the first chunk to tolerance\); solver = 'dopri8' would "
+        r"take \d+",
+        plan.note,
+    ), plan.note
+    assert f"flexsat: monte carlo: {plan.note}" in lines, lines
+    assert not any("step plan" in str(w.message) for w in caught)

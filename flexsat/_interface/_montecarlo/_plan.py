@@ -127,7 +127,10 @@ def step_plan(config_toml: str) -> StepPlan:
     ys_a, code_a, steps_a, _ = (np.asarray(r) for r in _solve_chunk(run, models))
     rows = [k for k in range(n) if k not in invalid and code_a[k] == 0]
     if not rows:
-        return StepPlan(note="no sample of the first chunk ran adaptively: adaptive steps")
+        return StepPlan(
+            note="step plan: adaptive steps (no sample of the first chunk ran adaptively, to "
+            "check fixed steps against)"
+        )
     references = [_angles_and_tips(run, _take(sats, k, not shared[0]), ys_a[k]) for k in rows]
     median_steps = int(np.median(steps_a[rows]))
     angle_tol, tip_tol = probe_tolerances(cfg.settings.rtol)
@@ -159,8 +162,8 @@ def step_plan(config_toml: str) -> StepPlan:
             )
         n_steps *= 2
     note = (
-        "fixed steps fewer than the adaptive ones did not reproduce the first chunk's adaptive "
-        "runs: adaptive steps"
+        f"step plan: adaptive steps, a median {median_steps} per run (fixed steps at fewer did "
+        "not reproduce the first chunk to tolerance)"
     )
     # Where the booms stay excited, the explicit reference may take fewer steps: measure it on
     # the same chunk and say so.
@@ -168,7 +171,7 @@ def step_plan(config_toml: str) -> StepPlan:
     done = [k for k in rows if code_d[k] == 0]
     if done:
         median_d = int(np.median(steps_d[done]))
-        note += f" ({median_steps} per run; solver = 'dopri8' takes {median_d})"
+        note += f"; solver = 'dopri8' would take {median_d}"
         if 2 * median_d < median_steps:
             warnings.warn(
                 f"this study's runs take a median {median_steps} steps with solver = "

@@ -76,7 +76,7 @@ def monte_carlo(
                 say(plan.note)
             if progress and plan.fixed_steps:
                 say(
-                    f"{plan.fixed_steps} fixed steps per run (first chunk: median "
+                    f"step plan: {plan.fixed_steps} fixed steps per run (first chunk: median "
                     f"{plan.probe_adaptive_steps} adaptive steps, differences "
                     f"{plan.probe_angle_difference_rad:.1e} rad, "
                     f"{100 * plan.probe_tip_difference:.2g}% of the tip deflection)"
