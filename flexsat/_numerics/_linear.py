@@ -354,6 +354,24 @@ def _normalize_shape(vec, big_n):
     return vec / disp[k] if abs(disp[k]) > 0 else vec
 
 
+def damping_ratios(lam, amat) -> np.ndarray:
+    """-Re(lambda) / |lambda| of eigenvalues `lam` of the state matrix `amat`, 0 where Re(lambda)
+    is below the eigensolver's resolution.
+
+    LAPACK's ``eig`` is backward stable: each eigenvalue is exact for a matrix within about
+    eps ||A||_2 of `amat`, so a real part smaller than that is not resolved. A model without
+    dissipation gives its rigid modes real parts of ~1e-17 rad/s (eps ||A||_2 ~ 2e-15 rad/s for
+    the default satellite): zero, not a damping ratio of 1e-13. The damping that the booms'
+    log decrement gives the libration is real and larger (1e-14 to 1e-13 rad/s there, in
+    proportion to the decrement), and is kept.
+    """
+    lam = np.asarray(lam)
+    freq = np.abs(lam)
+    zeta = -lam.real / np.where(freq > 0, freq, 1.0)
+    resolution = np.finfo(float).eps * np.linalg.norm(np.asarray(amat), 2)
+    return np.where(np.abs(lam.real) <= resolution, 0.0, zeta)
+
+
 def modes(
     sat: Satellite, orbit: Orbit, orientation: str = "along_track", torque_law=None, loads=()
 ) -> Modes:
@@ -387,7 +405,7 @@ def modes(
     keep = np.concatenate([osc, real])
     lam_k, vec_k = lam[keep], vecs[:, keep]
     freq = np.abs(lam_k)
-    zeta = -lam_k.real / np.where(freq > 0, freq, 1.0)
+    zeta = damping_ratios(lam_k, amat)
     order = np.argsort(freq)
     coeffs = coefficients(sat)
     amat_boom = np.asarray(

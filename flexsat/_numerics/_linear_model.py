@@ -72,7 +72,7 @@ from .._physics._satellite import Booms, Satellite
 from .._physics._spring_modes import spring_mode_functions
 from .._version import __version__
 from ._exports import exported
-from ._linear import equilibrium
+from ._linear import damping_ratios, equilibrium
 
 SCHEMA = "flexsat-linear-model-1"
 OUTPUT_NAMES = (
@@ -467,7 +467,7 @@ def linear_model(
     d_struct[3:, 3:] = raw["D_boom"]
     lam, vecs = _sorted_eig(a)
     freq = np.abs(lam)
-    zeta = -lam.real / np.where(freq > 0, freq, 1.0)
+    zeta = damping_ratios(lam, a)
     phi = np.asarray(_shapes_on_grid(sat.booms, s))  # (plane, mode, s)
     qv = vecs[3:nd].T.reshape(-1, 2, 2, n)  # (eigenvector, boom, plane, mode)
     shapes = np.einsum("kbpa,pas->kbps", qv, phi)

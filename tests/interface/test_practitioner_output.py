@@ -181,3 +181,30 @@ def test_monte_carlo_report_prints_tip_deflection_in_mm():
     assert float(row[-1]) == pytest.approx(1e3 * ds["max_tip_deflection"].values.max(), rel=1e-3)
     # The JSON summary (a file) keeps its unit, m, and says so.
     assert summarize_monte_carlo(ds)["statistics"]["max_tip_deflection"]["unit"] == "m"
+
+
+def _modes_table(tmp_path, capsys, toml: str) -> dict[str, list[str]]:
+    """``flexsat modes``'s table: {label of the mode: its row's fields}."""
+    from flexsat.cli import main
+
+    path = tmp_path / "modes.toml"
+    path.write_text(toml)
+    assert main(["modes", str(path)]) == 0
+    rows = {}
+    for line in capsys.readouterr().out.splitlines():
+        fields = line.split()
+        if fields and fields[0].isdigit():
+            rows.setdefault(" ".join(fields[4:]), fields)
+    return rows
+
+
+def test_modes_prints_unresolved_damping_as_zero(tmp_path, capsys):
+    # Without dissipation (no decrement) the eigenvalues' real parts are rounding (~1e-17
+    # rad/s): the table says 0, not 1e-13. The booms' decrement gives the libration a real,
+    # small damping, in proportion to it: that is kept.
+    undamped = _modes_table(tmp_path, capsys, "[booms]\nmodes = 1\nlog_decrement = 0.0\n")
+    assert [undamped[lab][3] for lab in ("pitch", "roll/yaw")] == ["0", "0"], undamped
+    one = _modes_table(tmp_path, capsys, "[booms]\nmodes = 1\nlog_decrement = 0.03\n")
+    two = _modes_table(tmp_path, capsys, "[booms]\nmodes = 1\nlog_decrement = 0.06\n")
+    zeta_1, zeta_2 = float(one["pitch"][3]), float(two["pitch"][3])
+    assert zeta_1 > 0 and zeta_2 == pytest.approx(2 * zeta_1, rel=0.02)  # printed to 3 digits
