@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from ._files import atomic_output
+from .._physics._attitude import ORIENTATION_LABELS
 from .._physics._observables import tip_deflection_norm
 from .._studies._report import summarize_monte_carlo
 from .._studies._stability import StabilityMap, classical_boundaries
@@ -78,7 +79,8 @@ def trajectory_figure(ds) -> Figure:
     for name in ("pitch", "yaw", "roll"):
         ax_ang.plot(t, np.degrees(_unwrapped(ds[name])), label=name)
     ax_ang.set_ylabel("angle (deg, unwrapped)")
-    ax_ang.set_title(f"libration from the {ds.attrs.get('orientation', 'nominal')} attitude")
+    label = ORIENTATION_LABELS.get(ds.attrs.get("orientation"))
+    ax_ang.set_title("libration from the nominal attitude" + (f" ({label})" if label else ""))
     ax_ang.legend(loc="upper right", fontsize="small")
 
     defl = np.asarray(ds["tip_deflection"], dtype=float)  # (time, boom, body axis)

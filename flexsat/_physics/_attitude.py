@@ -25,6 +25,13 @@ import jax.numpy as jnp
 import numpy as np
 
 ORIENTATIONS = ("along_track", "radial")
+# What each nominal orientation means, in words (figures' titles): ``along_track`` puts x1 along
+# the motion and the booms (x3) on the local vertical; ``radial`` puts x1 on the vertical and the
+# booms along the track.
+ORIENTATION_LABELS = {
+    "along_track": "booms vertical, x1 along the track",
+    "radial": "booms along the track, x1 vertical",
+}
 
 _NOMINAL = {
     "along_track": np.eye(3),

@@ -208,3 +208,13 @@ def test_modes_prints_unresolved_damping_as_zero(tmp_path, capsys):
     two = _modes_table(tmp_path, capsys, "[booms]\nmodes = 1\nlog_decrement = 0.06\n")
     zeta_1, zeta_2 = float(one["pitch"][3]), float(two["pitch"][3])
     assert zeta_1 > 0 and zeta_2 == pytest.approx(2 * zeta_1, rel=0.02)  # printed to 3 digits
+
+
+def test_trajectory_title_says_the_orientation_in_words(simulated):
+    from flexsat.io import load_results
+    from flexsat.plots import trajectory_figure
+
+    ds = load_results(simulated[1])
+    assert ds.attrs["orientation"] == "along_track"
+    title = trajectory_figure(ds).axes[0].get_title()
+    assert title == "libration from the nominal attitude (booms vertical, x1 along the track)"
