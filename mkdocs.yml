@@ -81,10 +81,10 @@ nav:
       - Active damping and guidance: beyond/control.md
       - Stability maps: beyond/stability.md
   - Notebooks:
-      - Getting started: notebooks/01_getting_started.ipynb
-      - Fit and design: notebooks/02_fit_and_design.ipynb
-      - Monte Carlo: notebooks/03_monte_carlo.ipynb
-      - Beyond the paper: notebooks/04_beyond_the_paper.ipynb
+      - "1. Getting started": notebooks/01_getting_started.ipynb
+      - "2. Fit and design": notebooks/02_fit_and_design.ipynb
+      - "3. Monte Carlo": notebooks/03_monte_carlo.ipynb
+      - "4. Beyond the paper": notebooks/04_beyond_the_paper.ipynb
   - Reference:
       - Configuration: reference/configuration.md
       - Command line: reference/cli.md

@@ -14,7 +14,7 @@ from pathlib import Path
 import nbformat
 
 INTRO = """\
-# 04 · Beyond the paper: attachment, sunlight, air drag, active loops and stability maps
+# 4. Beyond the paper: attachment, sunlight, air drag, active loops and stability maps
 
 The seed paper (Kharitonova 1966) closes by naming the problems its equations open up: the
 non-ideal attachment of the stabilizers, the bending of the booms by solar heating, the accuracy of

@@ -218,3 +218,28 @@ def test_trajectory_title_says_the_orientation_in_words(simulated):
     assert ds.attrs["orientation"] == "along_track"
     title = trajectory_figure(ds).axes[0].get_title()
     assert title == "libration from the nominal attitude (booms vertical, x1 along the track)"
+
+
+def test_notebooks_are_numbered_alike_in_their_titles_and_the_site_nav():
+    import json
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    notebooks = sorted((root / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+    assert notebooks
+    lines = (root / "mkdocs.yml").read_text().splitlines()
+    start = lines.index("  - Notebooks:") + 1
+    nav = {}
+    for line in lines[start:]:
+        found = re.fullmatch(r'\s{6}- "?(.+?)"?: notebooks/(\S+\.ipynb)', line)
+        if not found:
+            break
+        nav[found[2]] = found[1]
+    assert sorted(nav) == [p.name for p in notebooks]
+    for path in notebooks:
+        k = int(path.name[:2])
+        cells = json.loads(path.read_text(encoding="utf-8"))["cells"]
+        title = next(c for c in cells if c["cell_type"] == "markdown")["source"][0]
+        assert title.startswith(f"# {k}. "), (path.name, title)
+        assert nav[path.name].startswith(f"{k}. "), (path.name, nav[path.name])
