@@ -7,6 +7,13 @@ its postfix; otherwise one line per step, ``flexsat: fit stage 1 iteration 3: lo
 [4.1 s]``, which suits logs. Work measured in percent (``simulate``) prints a line at most every
 tenth of the run and at its end. ``note`` prints a line of information beside the bar (tqdm's
 ``write``, so the bar is not broken).
+
+Work whose first step compiles (``compiling=True``: fit, design) shows the stage ``compiling``
+until that step is done; the bar's rate and time left then count from the end of that step
+(the bar's elapsed time too; a note says what the first step took), so no estimate rests on
+the compilation. ``finish`` takes the bar to its end when the work ends early (a study that
+converged), and ``stage`` names any work after the steps (standard errors), so the bar is never
+left short nor silent.
 """
 
 from __future__ import annotations
@@ -34,13 +41,25 @@ class Reporter:
     - `total`: its step count or an upper bound (None: unknown); with `percent`, 100.
     - `unit`: what a step is (``"sample"``), shown by the bar.
     - `percent`: the work is measured in percent of its length (``update(37.5)``).
+    - `compiling`: its first step compiles: the stage ``compiling`` until it is done, and the
+      rate and time left from the steps after it.
     """
 
-    def __init__(self, progress, what: str, total: int | None, unit: str = "it", percent=False):
+    def __init__(
+        self,
+        progress,
+        what: str,
+        total: int | None,
+        unit: str = "it",
+        percent=False,
+        compiling=False,
+    ):
         self._progress, self._what, self._percent = progress, what, percent
         self._start = time.perf_counter()
         self._bar = None
         self._done = 0.0
+        self._total = 100 if percent else total
+        self._compiling = compiling
         self._last_line = -1.0  # percent at the last line printed (percent mode)
         if percent:
             total = 100
@@ -58,6 +77,8 @@ class Reporter:
                 leave=True,
                 bar_format=fmt,
             )
+        if compiling:
+            self.stage("compiling")
 
     def __call__(self, text: str, done: float | None = None) -> None:
         """One step done (or `done` steps in all), with the work's state as `text`."""
@@ -66,6 +87,8 @@ class Reporter:
     def update(self, done: float, text: str = "") -> None:
         """`done` steps (or percent) of the work done in all; `text`: its state."""
         self._done = done
+        if self._compiling:
+            self._compiled(done)
         if self._bar is not None:
             self._bar.n = round(done, 2) if self._percent else done
             if text:
@@ -79,8 +102,27 @@ class Reporter:
             text = f"{done:.1f}%" + (f" {text}" if text else "")
         self._line(text)
 
+    def _compiled(self, done: float) -> None:
+        """The first step is done: the stage ends, and the bar's clock restarts from here."""
+        self._compiling = False
+        self.stage(None)
+        if self._bar is not None:
+            first = self._bar.format_dict["elapsed"]
+            self._bar.reset(total=self._bar.total)  # rate and time left: from the next steps
+            self._bar.initial = self._bar.n = round(done, 2) if self._percent else done
+            self.note(f"first step (compilation included) took {first:.1f} s")
+
+    def finish(self, text: str = "") -> None:
+        """The work is done, perhaps before its step count (a study that converged early): the
+        bar to its end, with `text` as its state."""
+        if self._total is not None and self._done < self._total:
+            self.update(self._total, text)
+        elif text:
+            self.update(self._done, text)
+
     def stage(self, text: str | None) -> None:
-        """What the work is doing before its steps start (``"compiling"``); None when done."""
+        """What the work is doing outside its steps (``"compiling"`` before them, ``"standard
+        errors"`` after them); None when done."""
         if self._bar is not None:
             self._bar.set_description_str(f"flexsat: {self._what}" + (f" ({text})" if text else ""))
         elif text:
@@ -115,11 +157,27 @@ class Reporter:
         self.close()
 
 
+def say(progress, what: str, text: str) -> None:
+    """``flexsat: WHAT: TEXT``, a line of information when `progress` is on (a callable takes it,
+    else stderr): what a command does after its study's bar is closed."""
+    if progress:
+        line = f"flexsat: {what}: {text}"
+        if callable(progress):
+            progress(line)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
+
 def reporter(
-    progress, what: str, total: int | None = None, unit: str = "it", percent: bool = False
+    progress,
+    what: str,
+    total: int | None = None,
+    unit: str = "it",
+    percent: bool = False,
+    compiling: bool = False,
 ) -> Reporter | None:
     """A ``Reporter`` of `what`'s progress, or None when `progress` is off."""
-    return Reporter(progress, what, total, unit, percent) if progress else None
+    return Reporter(progress, what, total, unit, percent, compiling) if progress else None
 
 
-__all__ = ["Reporter", "reporter", "stderr_is_terminal"]
+__all__ = ["Reporter", "reporter", "say", "stderr_is_terminal"]

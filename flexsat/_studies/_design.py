@@ -357,7 +357,7 @@ def design(
     grad = jnp.zeros_like(z)
     pg = np.inf
     on_bounds: list = []
-    report = reporter(progress, "design", total=int(outer_steps) * int(inner_steps))
+    report = reporter(progress, "design", total=int(outer_steps) * int(inner_steps), compiling=True)
     for outer in range(int(outer_steps)):
         state = init_state(opt, z)
         for inner in range(int(inner_steps)):
@@ -388,10 +388,11 @@ def design(
         history.append(float(fx) / f0)
         viol = float(np.max(g, initial=0.0))
         viol_hist.append(viol)
-        if report is not None:
-            report(
+        if report is not None:  # an outer step whose inner loop ended early: on to the next
+            report.update(
+                (outer + 1) * int(inner_steps),
                 f"outer {outer + 1}/{outer_steps} done: objective {float(fx) / f0:.6g} "
-                f"(of the start's), constraint violation {viol:.3g}"
+                f"(of the start's), constraint violation {viol:.3g}",
             )
         lam = jnp.maximum(0.0, lam + rho_v * jnp.asarray(g))
         x_np = np.asarray(x)
@@ -413,6 +414,7 @@ def design(
             rho_v *= 4.0
         prev_viol = viol
     if report is not None:
+        report.finish(f"finished: {message}")  # converged early: the bar to its end
         report.close()
     x = transform.to_physical(z)
     fx, g = _evaluate(problem, x)

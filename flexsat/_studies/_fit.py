@@ -392,7 +392,9 @@ def fit(
       transformed space: about the relative step of positive parameters).
     - `max_steps`: iterations per stage.
     - `progress`: ``True`` for a line per iteration on stderr (stage, iteration, loss,
-      gradient), or a callable taking that line; default off.
+      gradient; a bar on a terminal), or a callable taking that line; default off. The first
+      iteration compiles (the stage ``compiling``), each stage's end and the standard errors
+      after the last say so.
     - `stages`: increasing fractions of the record (ending at 1) for the staged time window.
     - `bounds`: {name or label: (lower, upper)}, ``None`` for an open side.
     - `sigma`: noise levels when `data` is a dataset (see ``observations``).
@@ -445,7 +447,7 @@ def fit(
     history, stage_ends, iterations = [], [], 0
     best_z, best_loss = z, np.inf
     converged, message = False, ""
-    report = reporter(progress, "fit", total=len(stages) * int(max_steps))
+    report = reporter(progress, "fit", total=len(stages) * int(max_steps), compiling=True)
     for n_stage, frac in enumerate(stages, start=1):
         t_end = jnp.asarray(frac * t_last)
         stage_ends.append(frac * t_last)
@@ -485,10 +487,16 @@ def fit(
         else:
             message = f"max_steps = {max_steps} reached in the stage ending at {frac * t_last:g} s"
         z = best_z
+        if report is not None:  # a stage that ended early: the bar on to the next stage
+            report.update(n_stage * int(max_steps), f"stage {n_stage}/{len(stages)}: {message}")
     if report is not None:
-        report.close()
+        report.finish()
+        report.stage("standard errors: the Jacobian of the residuals at the estimate")
     theta = transform.to_physical(best_z)
     r, jac = _jacobian(theta, model, prm, obs, jnp.asarray(t_last), settings)
+    if report is not None:
+        report.stage(None)
+        report.close()
     r, jac = np.asarray(r), np.asarray(jac)
     n_data = obs.n_data
     n_p = theta.shape[0]

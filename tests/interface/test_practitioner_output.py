@@ -243,3 +243,42 @@ def test_notebooks_are_numbered_alike_in_their_titles_and_the_site_nav():
         title = next(c for c in cells if c["cell_type"] == "markdown")["source"][0]
         assert title.startswith(f"# {k}. "), (path.name, title)
         assert nav[path.name].startswith(f"{k}. "), (path.name, nav[path.name])
+
+
+@pytest.fixture
+def terminal(monkeypatch, capsys):
+    """stderr taken for a terminal (progress draws its tqdm bar); what it shows, as a function."""
+    from flexsat._numerics import _progress
+
+    monkeypatch.setattr(_progress, "stderr_is_terminal", lambda: True)
+    return lambda: capsys.readouterr().err
+
+
+def _left_s(bar) -> float:
+    """The time left (s) a bar shows (inf for '?')."""
+    import re
+
+    found = re.search(r"<(\d+):(\d+)", str(bar))
+    return float("inf") if found is None else 60.0 * int(found[1]) + int(found[2])
+
+
+def test_progress_waits_out_the_compilation_and_ends_at_100_percent(terminal):
+    import time
+
+    from flexsat._numerics._progress import Reporter
+
+    report = Reporter(True, "fit", total=100, compiling=True)
+    bar = report._bar
+    assert bar.desc == "flexsat: fit (compiling)"
+    time.sleep(1.5)  # the first step, compilation included
+    report("iteration 1")
+    assert bar.desc == "flexsat: fit" and _left_s(bar) == float("inf")  # no estimate yet
+    for k in range(2, 5):
+        time.sleep(0.01)
+        report(f"iteration {k}")
+    # 96 steps left at ~0.01 s each: about a second, not the 2.5 min the first step implies.
+    assert _left_s(bar) < 30
+    report.finish("converged")  # early
+    assert bar.n == bar.total == 100 and "100%" in str(bar)
+    report.close()
+    assert "first step (compilation included) took" in terminal()

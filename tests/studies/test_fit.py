@@ -180,7 +180,36 @@ def test_fit_reports_each_iteration_when_asked(short_data):
             learning_rate=0.02, max_steps=2, bounds={"bending_stiffness": (5.2, 6.0)},
             rtol=1e-8, atol=1e-10, progress=lines.append,
         )  # fmt: skip
-    assert len(lines) == res.iterations == 2
-    for k, (line, loss) in enumerate(zip(lines, res.loss_history), start=1):
+    # Around the iterations: the compilation before them, the stage's end and the standard
+    # errors after them (tests/interface/test_practitioner_output.py checks the bar).
+    assert lines[0] == "flexsat: fit: compiling ..."
+    assert lines[-1].startswith("flexsat: fit: standard errors")
+    iterations = [x for x in lines if " iteration " in x]
+    assert len(iterations) == res.iterations == 2
+    for k, (line, loss) in enumerate(zip(iterations, res.loss_history), start=1):
         assert line.startswith(f"flexsat: fit stage 1/1 iteration {k}: loss {loss:.6g}, ")
         assert "max |grad|" in line
+
+
+def test_fit_bar_waits_out_the_compilation_and_ends_full_when_converged_early(
+    short_data, monkeypatch, capsys
+):
+    # progress=True on a terminal: the bar says "compiling" until the first iteration is done,
+    # goes to 100% when the fit converges early (a tolerance met at once, iteration 1 of 10),
+    # and names the standard errors computed after the iterations. The problem of the test
+    # above (its compiled step and Jacobian are reused).
+    from flexsat._numerics import _progress
+
+    monkeypatch.setattr(_progress, "stderr_is_terminal", lambda: True)
+    guess = default_like(n_modes=1, log_decrement=0.03, EJ=5.5)
+    res = fs.fit(
+        guess, ORBIT_C, IC, short_data, ["bending_stiffness"], optimizer="adam",
+        learning_rate=0.02, max_steps=10, bounds={"bending_stiffness": (5.2, 6.0)},
+        gtol=1e30, rtol=1e-8, atol=1e-10, progress=True,
+    )  # fmt: skip
+    assert res.converged and res.iterations == 1
+    shown = capsys.readouterr().err
+    assert "flexsat: fit (compiling)" in shown.split("first step (compilation included)")[0]
+    assert "flexsat: fit (standard errors: the Jacobian of the residuals at the estimate)" in shown
+    last = shown.rstrip().rsplit("\r", 1)[-1]
+    assert "100%" in last and "10/10" in last, last

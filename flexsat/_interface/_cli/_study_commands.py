@@ -9,6 +9,7 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+from ..._numerics._progress import say  # no JAX: sys and time only
 from .._files import check_outputs
 from .._messages import show_warnings
 from ._exit_status import EXIT_OK
@@ -43,6 +44,7 @@ def _fit_cmd(args) -> int:
         ds, variables, args.sigma, n_coordinates=cfg.satellite.n_coordinates
     )
     stages = [float(x) for x in args.stages.split(",")]
+    progress = _progress(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         res = fit(
@@ -56,7 +58,7 @@ def _fit_cmd(args) -> int:
             max_steps=args.max_steps,
             stages=stages,
             settings=cfg.settings,
-            progress=_progress(args),
+            progress=progress,
         )
     show_warnings(caught)
     print(res.table())
@@ -68,6 +70,7 @@ def _fit_cmd(args) -> int:
     write_json(res.as_dict(), args.out, kind="fit")
     print(f"results      {_wrote(args.out)}")
     if not args.no_plot:
+        say(progress, "fit", "plot: the initial guess and the fit over the record ...")
         times = np.linspace(0.0, float(obs.times[-1]), 600)
         curves = {
             label: predicted_observables(model, times, cfg.settings)
@@ -106,11 +109,12 @@ def _design_cmd(args) -> int:
         rtol=d.get("rtol"),
         atol=d.get("atol"),
     )
+    progress = _progress(args)
     res = design(
         problem,
         bounds={k: tuple(v) for k, v in d.get("bounds", {}).items()},
         **_given(d, "optimizer", "inner_steps", "outer_steps"),
-        progress=_progress(args),
+        progress=progress,
     )
     w = max(12, *(len(lab) for lab in res.labels))
     print(f"{'variable':<{w}}  {'initial':>12}  {'optimum':>12}")
@@ -129,6 +133,7 @@ def _design_cmd(args) -> int:
     print(f"results      {_wrote(args.out)}")
     if not args.no_plot:
         _wrote(plot_design_convergence(res, args.plot))
+        say(progress, "design", "libration plot: simulating the initial and optimum designs ...")
         duration = float(problem.ts[-1])
         runs = {
             label: simulate(*model, duration_s=duration, saves=401, settings=cfg.settings)
