@@ -13,8 +13,10 @@ import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from ._files import atomic_output
+from .._physics._attitude import ORIENTATION_LABELS
 from .._physics._observables import tip_deflection_norm
 from .._studies._report import summarize_monte_carlo
 from .._studies._stability import StabilityMap, classical_boundaries
@@ -77,7 +79,8 @@ def trajectory_figure(ds) -> Figure:
     for name in ("pitch", "yaw", "roll"):
         ax_ang.plot(t, np.degrees(_unwrapped(ds[name])), label=name)
     ax_ang.set_ylabel("angle (deg, unwrapped)")
-    ax_ang.set_title(f"libration from the {ds.attrs.get('orientation', 'nominal')} attitude")
+    label = ORIENTATION_LABELS.get(ds.attrs.get("orientation"))
+    ax_ang.set_title("libration from the nominal attitude" + (f" ({label})" if label else ""))
     ax_ang.legend(loc="upper right", fontsize="small")
 
     defl = np.asarray(ds["tip_deflection"], dtype=float)  # (time, boom, body axis)
@@ -91,7 +94,7 @@ def trajectory_figure(ds) -> Figure:
             ("x1", np.tile([1.0, 0.0, 0.0], (2, 1))),
             ("x2", np.tile([0.0, 1.0, 0.0], (2, 1))),
         ]
-    scale, unit = (1e3, "mm") if np.nanmax(np.abs(defl), initial=0.0) < 1.0 else (1.0, "m")
+    scale, unit = 1e3, "mm"  # the terminal's unit too (files keep m)
     for label, dirs in directions:
         for b in range(defl.shape[1]):
             component = np.einsum("ti,i->t", defl[:, b], dirs[b])
@@ -160,10 +163,10 @@ def common_time_grid(runs: dict, interpolate: bool = False) -> np.ndarray:
 
 
 def _run_series(ds, name: str, t) -> np.ndarray:
-    """A run's series (pitch, yaw, roll in deg, unwrapped; tip_deflection: |boom 1| in m) on `t`."""
+    """A run's series on `t`: pitch, yaw, roll in deg (unwrapped); tip_deflection: |boom 1| (mm)."""
     tr = np.asarray(ds["time"], dtype=float)
     if name == "tip_deflection":
-        v = tip_deflection_norm(np.asarray(ds["tip_deflection"], dtype=float))[:, 0]
+        v = 1e3 * tip_deflection_norm(np.asarray(ds["tip_deflection"], dtype=float))[:, 0]
     else:
         v = np.degrees(_unwrapped(ds[name]))
     if v.shape == t.shape and np.array_equal(tr, t):
@@ -179,7 +182,7 @@ def plot_runs(runs: dict, path: str | Path, interpolate: bool = False) -> Path:
     interpolation; ``common_time_grid``), else such runs are refused.
 
     Left column: pitch, yaw, roll (deg, unwrapped) and the magnitude of boom 1's tip deflection
-    (m) of every run; right column: each later run minus the first, on the common time grid.
+    (mm) of every run; right column: each later run minus the first, on the common time grid.
 
     **Raises:** ``ValueError`` for fewer than two runs or mismatched time grids.
     """
@@ -199,7 +202,7 @@ def runs_figure(runs: dict, interpolate: bool = False) -> Figure:
         x, x_label = t / next(iter(periods)), "time (orbits)"
     else:
         x, x_label = t, "time (s)"
-    names = (("pitch", "deg"), ("yaw", "deg"), ("roll", "deg"), ("tip_deflection", "m"))
+    names = (("pitch", "deg"), ("yaw", "deg"), ("roll", "deg"), ("tip_deflection", "mm"))
     fig = Figure(figsize=(12.0, 10.0), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(len(names), 2, sharex=True)
@@ -294,6 +297,8 @@ def plot_monte_carlo(ds, path: str | Path) -> Path:
     mpe = np.degrees(np.asarray(ds["max_pointing_error"].values)[ok])
     ax.hist(mpe, bins=max(5, min(50, int(np.sqrt(max(len(mpe), 1))) * 2)), color="C2")
     ax.set(xlabel="max pointing error (deg)", ylabel="samples", title="max pointing error")
+    for ax in (axes[0, 1], axes[1, 0]):  # sample counts: whole numbers
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax = axes[1, 1]
     p = s["capture_probability"]
     lo, hi = s["capture_probability_95"]
@@ -374,25 +379,25 @@ def plot_stability(result: StabilityMap, path, title: str | None = None) -> Path
     return Path(path)
 
 
-# Units of the observables as plotted: (unit, conversion from SI).
-_OBS_UNITS = {
+# The observables a fit figure draws, each in its one display unit (the terminal's too; files
+# keep SI): angles in deg, tip deflections in mm. A fit to other variables (omega, modal_q,
+# modal_qdot: internal states) is judged by these; the title names the ones not drawn.
+_FIT_OBSERVABLES = {
     "pitch": ("deg", np.degrees),
     "yaw": ("deg", np.degrees),
     "roll": ("deg", np.degrees),
-    "omega": ("deg/s", np.degrees),
-    "tip_deflection": ("m", lambda x: x),
-    "modal_q": ("m", lambda x: x),
-    "modal_qdot": ("m/s", lambda x: x),
+    "tip_deflection": ("mm", lambda x: 1e3 * np.asarray(x)),
 }
-# How each curve of a fit figure is drawn: the guess thin and dashed, the fit solid.
+# How each curve of a fit figure is drawn: the guess dashed and translucent, on top of the fit
+# (a good guess lies on the fit and would otherwise be hidden under it).
 _CURVE_STYLES = {
-    "initial guess": {"color": "tab:orange", "ls": "--", "lw": 1.0, "alpha": 0.9},
-    "fit": {"color": "tab:blue", "ls": "-", "lw": 1.6},
+    "initial guess": {"color": "tab:orange", "ls": "--", "lw": 1.3, "alpha": 0.85, "zorder": 4},
+    "fit": {"color": "tab:blue", "ls": "-", "lw": 1.6, "zorder": 3},
 }
 
 
 def plot_fit(obs, curves: dict, times, path: str | Path, fit_at_data: dict | None = None) -> Path:
-    """The data of a fit against model curves, and the residuals, two panels per variable.
+    """The observed and modelled observables of a fit, and the residuals, two panels each.
 
     **Arguments:** `obs` the ``Observations``; `curves` {label: observables dict}, e.g. the
     initial guess and the fitted model (``flexsat._studies._fit.predicted_observables``) on
@@ -400,60 +405,95 @@ def plot_fit(obs, curves: dict, times, path: str | Path, fit_at_data: dict | Non
     ``obs.times`` (the residual panel's data minus fit; without it, the ``"fit"`` curve
     interpolated to the data times, or no residual panel if there is no ``"fit"`` curve).
 
-    Data are black dots, the initial guess a dashed orange line, the fit a solid blue line;
-    every axis names its unit (angles in deg, rates in deg/s, displacements in m).
+    The panels are the observed ones of pitch, yaw, roll (deg) and the tip deflection (mm; the
+    components along the body axes that move), each with its residual panel (data - fit)
+    below; variables fitted but not drawn (``omega``, ``modal_q``, ...) are named in the title.
+    Data are dots, the initial guess a dashed line drawn over the fit's solid line.
     """
     _save(fit_figure(obs, curves, times, fit_at_data), path)
     return Path(path)
 
 
+def _components(name: str, a, t_len: int) -> tuple[np.ndarray, list[str]]:
+    """`a` as (time, component) columns and their names (a tip deflection: boom and body axis)."""
+    a = np.asarray(a, dtype=float).reshape(t_len, -1)
+    if name != "tip_deflection":
+        return a, [name]
+    return a, [f"boom {b + 1} x{k + 1}" for b in range(2) for k in range(3)]
+
+
 def fit_figure(obs, curves: dict, times, fit_at_data: dict | None = None) -> Figure:
     """The figure of ``plot_fit`` (not written)."""
-    names = obs.variables
-    t = np.asarray(obs.times)
-    times = np.asarray(times)
-    if fit_at_data is None and "fit" in curves:
+    t, times = np.asarray(obs.times), np.asarray(times)
+    names = [n for n in _FIT_OBSERVABLES if n in obs.values]
+    hidden = [n for n in obs.variables if n not in _FIT_OBSERVABLES]
+    fit_curve = curves.get("fit")
+    if not names:  # fitted to internal states only: the model's observables, without data
+        names = [n for n in _FIT_OBSERVABLES if all(n in c for c in curves.values())]
+    if fit_at_data is None and fit_curve is not None:
         fit_at_data = {}
         for name in names:
-            c = np.asarray(curves["fit"][name]).reshape(len(times), -1)
-            fit_at_data[name] = np.stack(
-                [np.interp(t, times, c[:, k]) for k in range(c.shape[1])], axis=1
-            )
-    rows = 2 if fit_at_data is not None else 1
-    fig = Figure(figsize=(9.0, 2.2 * rows * len(names) + 1.0), layout="constrained")
+            c = np.asarray(fit_curve[name]).reshape(len(times), -1)
+            fit_at_data[name] = np.stack([np.interp(t, times, col) for col in c.T], axis=1)
+    rows = 2 if fit_at_data is not None and any(n in obs.values for n in names) else 1
+    fig = Figure(
+        figsize=(9.0, 0.8 + (2.6 if rows == 2 else 1.9) * len(names)), layout="constrained"
+    )
     FigureCanvasAgg(fig)
-    ratios = [3, 1.4] * len(names) if rows == 2 else [1] * len(names)
+    ratios = [3, 1.1] * len(names) if rows == 2 else [1] * len(names)
     axes = np.atleast_1d(
         fig.subplots(rows * len(names), 1, sharex=True, gridspec_kw={"height_ratios": ratios})
     )
-    extra = ({"ls": ":", "lw": 1.0}, {"ls": "-.", "lw": 1.0})
     for j, name in enumerate(names):
         ax = axes[rows * j]
-        unit, conv = _OBS_UNITS.get(name, ("SI", lambda x: x))
-        v = conv(np.asarray(obs.values[name]).reshape(len(t), -1))
-        w = np.asarray(obs.weights[name]).reshape(len(t), -1)
-        for k in range(v.shape[1]):
-            ok = w[:, k] > 0
-            ax.plot(
-                t[ok], v[ok, k], ".", ms=3, color="k", alpha=0.6, label="data" if k == 0 else None
-            )
-            for i, (label, curve) in enumerate(curves.items()):
-                c = conv(np.asarray(curve[name]).reshape(len(times), -1)[:, k])
-                style = _CURVE_STYLES.get(label, extra[i % 2])
-                ax.plot(times, c, label=label if k == 0 else None, **style)
-        ax.set_ylabel(f"{name} ({unit})")
-        ax.legend(loc="upper right", fontsize="small")
+        unit, conv = _FIT_OBSERVABLES[name]
+        model = {lab: _components(name, conv(c[name]), len(times))[0] for lab, c in curves.items()}
+        if name in obs.values:
+            v, labels = _components(name, conv(obs.values[name]), len(t))
+            w = np.asarray(obs.weights[name]).reshape(len(t), -1) > 0
+        else:
+            v, labels = _components(name, conv(next(iter(curves.values()))[name]), len(times))
+            w = np.zeros((len(t), v.shape[1]), bool)
+        # The components that move (a tip's axial shortening is second order: left out).
+        span = np.ptp(np.concatenate([v[w.any(axis=1)], *model.values()]), axis=0)
+        shown = [k for k in range(v.shape[1]) if span[k] > 1e-3 * max(span.max(), 1e-300)]
+        one = len(shown) == 1
+        for n_k, k in enumerate(shown):
+            colour = "k" if one else f"C{n_k}"
+            data_label = "data" if one else None
+            ax.plot(t[w[:, k]], v[w[:, k], k], ".", ms=3, color=colour, zorder=5, label=data_label)
+            for lab, c in model.items():
+                style = {
+                    **_CURVE_STYLES.get(lab, {"ls": ":"}),
+                    **({} if one else {"color": colour}),
+                }
+                label = lab if one else (labels[k] if lab == "fit" else None)
+                ax.plot(times, c[:, k], **style, label=label)
+        if not one:  # the kinds of curve, in grey beside the components' colours
+            kinds = {"data": {"ls": "none", "marker": "."}, **_CURVE_STYLES}
+            for lab in ("data", *model):
+                style = {
+                    s: x for s, x in kinds.get(lab, {"ls": ":"}).items() if s in ("ls", "marker")
+                }
+                ax.plot([], [], color="0.3", label=lab, **style)
+        ax.set_ylabel(f"{name.replace('_', ' ')} ({unit})")
+        ax.legend(loc="upper right", fontsize="small", ncols=1 if one else 2)
         ax.grid(True, alpha=0.3)
         if rows == 2:
             ax_r = axes[rows * j + 1]
-            f = conv(np.asarray(fit_at_data[name]).reshape(len(t), -1))
-            for k in range(v.shape[1]):
-                ok = w[:, k] > 0
-                ax_r.plot(t[ok], v[ok, k] - f[ok, k], ".", ms=3, color="tab:blue")
+            if name in obs.values:
+                f = _components(name, conv(fit_at_data[name]), len(t))[0]
+                for n_k, k in enumerate(shown):
+                    ok = w[:, k]
+                    colour = "tab:blue" if one else f"C{n_k}"
+                    ax_r.plot(t[ok], v[ok, k] - f[ok, k], ".", ms=3, color=colour)
             ax_r.axhline(0.0, color="0.5", lw=0.8)
             ax_r.set_ylabel(f"data - fit ({unit})", fontsize="small")
             ax_r.grid(True, alpha=0.3)
-    axes[0].set_title("fit: data, initial guess and fitted model; residuals (data - fit) below")
+    title = "fit: data, initial guess (dashed) and fitted model; residuals (data - fit) below"
+    if hidden:
+        title += "\nalso fitted, not drawn: " + ", ".join(hidden)
+    axes[0].set_title(title)
     axes[-1].set_xlabel("time (s)")
     return fig
 
