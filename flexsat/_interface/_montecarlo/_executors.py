@@ -4,20 +4,42 @@ the store's lock.
 
 Dask pickles a task's function by its module path: ``_dask_task`` and ``_dask_plan`` stay
 module-level functions of this module.
+
+Stopped on Dask (an exception, Ctrl-C or SIGTERM in this process), ``dask_client`` ends the
+run at once and quietly: ``distributed``'s logging in this process is silenced, the local
+cluster's worker processes are killed (SIGKILL: they only compute; every result is written by
+this process, and a chunk not yet written is computed again when the run resumes), then the
+client and the cluster are closed. The workers are started with SIGINT and SIGTERM blocked, so
+that a Ctrl-C at a terminal (sent to the whole process group) or a SIGTERM to the group reaches
+only this process, which ends them; and they exit by themselves when this process dies
+(``distributed`` watches its parent). The multiprocessing resource tracker that cleans up after
+a process killed outright (``kill -9``: it unlinks the semaphores the cluster's queues left) is
+started with its stderr on ``/dev/null``, so its cleaning is silent.
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import logging
+import os
+import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import jax
 
+from ..._numerics._stop_points import reached, register
 from ._build import MonteCarloRun
 from ._chunks import _chunk_inputs, _compute_chunk
 from ._layout import _fingerprint, _save
 from ._plan import StepPlan, run_chunk, step_plan
+
+
+SUBMITTED = register(
+    "montecarlo.dask.submitted", "a Dask run's first chunks are submitted, none is finished"
+)
 
 
 def _dask_task(config_toml: str, chunk: int, plan: StepPlan):
@@ -47,6 +69,7 @@ def _run_dask(client, path, run, config_toml, plan, todo, on_done: Callable) -> 
         )
 
     futures = as_completed([submit(pending.pop(0)) for _ in range(min(window, len(pending)))])
+    reached(SUBMITTED)
     for fut in futures:
         chunk, data = fut.result()
         fut.release()
@@ -54,6 +77,111 @@ def _run_dask(client, path, run, config_toml, plan, todo, on_done: Callable) -> 
         on_done(chunk, data)
         if pending:
             futures.add(submit(pending.pop(0)))
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator:
+    """A ``distributed.Client`` of the scheduler at `scheduler`, or of a new ``LocalCluster`` of
+    `workers` single-threaded processes; closed on the way out, at once and without
+    ``distributed``'s log lines when the way out is an exception (module docstring)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        client = Client(scheduler)
+        try:
+            yield client
+        except BaseException:
+            with _silenced("distributed"):
+                client.close(timeout=1)
+            raise
+        client.close()
+        return
+    _start_resource_tracker_quietly()
+    with _signals_blocked():  # inherited by the cluster's threads and its worker processes
+        cluster = LocalCluster(
+            n_workers=int(workers),
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+        )
+    try:
+        client = Client(cluster)
+    except BaseException:
+        with _silenced("distributed"):
+            _stop_now(cluster, None)
+        raise
+    try:
+        yield client
+    except BaseException:
+        with _silenced("distributed"):
+            _stop_now(cluster, client)
+        raise
+    client.close()
+    cluster.close()
+
+
+def _stop_now(cluster, client) -> None:
+    """Kill the cluster's worker processes, then close the client and the cluster."""
+
+    async def kill_workers():
+        # A nanny closed with no grace kills its worker process (SIGKILL) and, closing, does
+        # not start another one.
+        closing = [n.close(timeout=0, reason="flexsat-stopped") for n in cluster.workers.values()]
+        await asyncio.gather(*closing, return_exceptions=True)
+
+    with contextlib.suppress(Exception):
+        cluster.sync(kill_workers)
+    for nanny in list(cluster.workers.values()):  # any the nannies could not end
+        pid = getattr(nanny, "pid", None)
+        if pid:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+    if client is not None:
+        with contextlib.suppress(Exception):
+            client.close(timeout=1)
+    with contextlib.suppress(Exception):
+        cluster.close(timeout=1)
+
+
+@contextlib.contextmanager
+def _silenced(name: str) -> Iterator[None]:
+    logger = logging.getLogger(name)
+    level = logger.level
+    logger.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
+@contextlib.contextmanager
+def _signals_blocked() -> Iterator[None]:
+    """SIGINT and SIGTERM blocked in this thread (and in the threads and processes it starts);
+    one that arrives meanwhile is delivered when they are unblocked, or to another thread."""
+    wanted = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, wanted)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _start_resource_tracker_quietly() -> None:
+    """Start multiprocessing's resource tracker (if it is not running) with its stderr on
+    ``/dev/null``: it inherits file descriptor 2, briefly pointed there."""
+    from multiprocessing import resource_tracker
+
+    saved = os.dup(2)
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, 2)
+        finally:
+            os.close(null)
+        resource_tracker.ensure_running()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _run_local(path: Path, run: MonteCarloRun, plan: StepPlan, todo, on_done: Callable) -> None:

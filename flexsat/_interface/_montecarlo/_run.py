@@ -15,7 +15,7 @@ from ..._numerics._progress import reporter
 from ..._physics._checks import require_x64
 from .. import _store
 from ._build import prepare
-from ._executors import _dask_plan, _run_dask, _run_local
+from ._executors import _dask_plan, _run_dask, _run_local, dask_client
 from ._layout import _check_store, _create_store, _repair
 from ._open import open_monte_carlo
 from ._plan import StepPlan, _step_mode, step_plan
@@ -116,20 +116,8 @@ def monte_carlo(
             execute(None, attrs, lock, report)
         elif client is not None:
             execute(client, attrs, lock, report)
-        elif scheduler is not None:
-            from distributed import Client
-
-            with Client(scheduler) as cl:
-                execute(cl, attrs, lock, report)
         else:
-            from distributed import Client, LocalCluster
-
-            with (
-                LocalCluster(
-                    n_workers=int(workers), threads_per_worker=1, processes=True
-                ) as cluster,
-                Client(cluster) as cl,
-            ):
+            with dask_client(scheduler, workers) as cl:
                 execute(cl, attrs, lock, report)
     return open_monte_carlo(path)
 
