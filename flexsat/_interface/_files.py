@@ -7,6 +7,13 @@ killed at any instant (``kill -9`` included) leaves either the old file or the c
 under the final name, never a partial file; the temporary (``.NAME.XXXX.tmp.SUFFIX``) is removed
 on any error or interruption that Python sees.
 
+Formats are rendered in memory first (``write_bytes``: NetCDF, PNG, ``.npz``, ``.mat``, JSON), so
+that a full disk or another failure of the file system meets only this module's plain writes,
+never a library midway through its own file (HDF5 on a full disk used to crash the process).
+Any ``OSError`` on the way (creating, writing, syncing, renaming) becomes one ``WriteError``,
+``cannot write r.nc: no space left on device (the previous r.nc is kept)``: the file and the
+cause, the old file untouched, the temporary removed.
+
 ``check_outputs`` refuses, before any computation, output paths that cannot work: a folder that
 does not exist or is not writable, a path that is a directory, an output that is one of the
 inputs (the configuration, a data file), lies inside an input directory (a Monte Carlo store) or
@@ -81,6 +88,24 @@ def abandon() -> list[Path]:
     return pending
 
 
+class WriteError(OSError):
+    """A file that could not be written, said in one line: ``cannot write PATH: CAUSE``, and
+    ``(the previous NAME is kept)`` where there was one. `errno`, `strerror` and `filename` are
+    those of the ``OSError`` behind it."""
+
+    def __init__(self, path: Path, err: OSError, existed: bool):
+        cause = err.strerror or " ".join(str(err).split()) or type(err).__name__
+        cause = cause[:1].lower() + cause[1:]
+        text = f"cannot write {path}: {cause}"
+        if existed:
+            text += f" (the previous {path.name} is kept)"
+        super().__init__(err.errno, text, str(path))
+        self.text = text
+
+    def __str__(self) -> str:
+        return self.text
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | Path) -> Iterator[Path]:
     """Context manager: yields a temporary path beside `path`; write the file there.
@@ -89,33 +114,59 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
     newly created file gets); on an exception (``KeyboardInterrupt`` included) it is removed
     and `path` is untouched. The temporary keeps `path`'s suffix, so that writers which infer
     the format from the name (matplotlib, xarray) pick the right one.
+
+    **Raises:** ``WriteError`` (an ``OSError``) for any ``OSError`` of the file system on the
+    way, the body's included.
     """
     path = Path(path)
     folder = path.parent
-    fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=folder)
-    os.close(fd)
-    tmp = Path(name)
+    existed = path.exists()
+    tmp = None
     try:
+        fd, name = tempfile.mkstemp(
+            prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=folder
+        )
+        os.close(fd)
+        tmp = Path(name)
         register_temporary(tmp)
         yield tmp
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.chmod(tmp, _FILE_MODE)
         os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+    except BaseException as err:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        if isinstance(err, OSError) and not isinstance(err, WriteError):
+            raise WriteError(path, err, existed) from err
         raise
     finally:
-        release_temporary(tmp)
+        if tmp is not None:
+            release_temporary(tmp)
     _fsync_dir(folder)
 
 
-def write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write `data` to `path` atomically (``atomic_output``)."""
+_PIECE = 1 << 22  # bytes per write call: a failure is seen within a few MB
+
+
+def _write(tmp: Path, data) -> None:
+    """The one low-level write of the package's files: `data` (bytes-like) into `tmp`."""
+    view = memoryview(data).cast("B")
+    with open(tmp, "wb") as fh:
+        for start in range(0, len(view), _PIECE):
+            fh.write(view[start : start + _PIECE])
+        fh.flush()
+
+
+def write_bytes(path: str | Path, data) -> Path:
+    """Write `data` (bytes-like) to `path` atomically (``atomic_output``).
+
+    **Raises:** ``WriteError`` naming `path` and the cause (a full disk, say).
+    """
     path = Path(path)
     with atomic_output(path) as tmp:
-        tmp.write_bytes(data)
+        _write(tmp, data)
     return path
 
 
@@ -210,6 +261,7 @@ def check_outputs(
 
 
 __all__ = [
+    "WriteError",
     "abandon",
     "atomic_output",
     "check_inputs_outside",

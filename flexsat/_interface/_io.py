@@ -48,7 +48,7 @@ from .._physics._attitude import quat_from_dcm
 from .._physics._satellite import boom_geometry
 from .._studies._stability import STATUS_NAMES, parameter_units
 from .._version import __version__
-from ._files import atomic_output, write_text
+from ._files import write_bytes, write_text
 from ._linear_files import linear_model_dict as linear_model_dict
 from ._linear_files import linear_model_format as linear_model_format
 from ._linear_files import load_linear_model as load_linear_model
@@ -301,11 +301,20 @@ def _aux_variables(traj, config_toml: str) -> dict:
     return out
 
 
+def _netcdf_bytes(ds: xr.Dataset):
+    """`ds` as the bytes of a netCDF-4 file (h5netcdf engine), rendered in memory: HDF5 never
+    writes to the disk itself (on a full disk it used to crash the process)."""
+    return ds.to_netcdf(None, engine=ENGINE)
+
+
 def save_results(ds: xr.Dataset, path: str | Path) -> None:
     """Write a results dataset to a netCDF-4 file (h5netcdf engine), atomically: a kill at any
-    instant leaves the old file or the complete new one (``flexsat._interface._files.atomic_output``)."""
-    with atomic_output(path) as tmp:
-        ds.to_netcdf(tmp, engine=ENGINE)
+    instant leaves the old file or the complete new one (``flexsat._interface._files.atomic_output``).
+
+    **Raises:** ``flexsat._interface._files.WriteError`` (an ``OSError``) naming the file and
+    the cause (a full disk, say); the previous file is kept.
+    """
+    write_bytes(path, _netcdf_bytes(ds))
 
 
 def load_results(path: str | Path) -> xr.Dataset:
@@ -427,8 +436,7 @@ def save_stability_map(result, path: str | Path) -> Path:
     if path.suffix == ".json":
         write_json(result.as_dict(), path, indent=None, kind="stability")
     else:
-        with atomic_output(path) as tmp:
-            result.to_xarray().to_netcdf(tmp, engine=ENGINE)
+        write_bytes(path, _netcdf_bytes(result.to_xarray()))
     return path
 
 

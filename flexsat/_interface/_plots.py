@@ -7,6 +7,7 @@ Figures are drawn on the Agg canvas directly (``matplotlib.figure.Figure``), nev
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -14,16 +15,18 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ._files import atomic_output
+from ._files import write_bytes
 from .._physics._observables import tip_deflection_norm
 from .._studies._report import summarize_monte_carlo
 from .._studies._stability import StabilityMap, classical_boundaries
 
 
 def _save(fig: Figure, path: Path) -> None:
-    """Write the figure as PNG, atomically (``flexsat._interface._files.atomic_output``)."""
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+    """Write the figure as PNG, drawn in memory, then atomically
+    (``flexsat._interface._files.write_bytes``; a failure is one ``WriteError``)."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=110, format="png")
+    write_bytes(path, buffer.getbuffer())
 
 
 def _new_figure(nrows: int, height: float) -> tuple[Figure, np.ndarray]:

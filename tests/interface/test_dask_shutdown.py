@@ -30,9 +30,7 @@ def _start(tmp_path):
     """The study running on two workers, at the stop point; with every process it started."""
     (tmp_path / "mc.toml").write_text(MONTE_CARLO_TOML.format(samples=200, chunk=1))
     stop = tmp_path / "stopped"
-    env = dict(
-        os.environ, FLEXSAT_STOP_AT="montecarlo.dask.submitted", FLEXSAT_STOP_FILE=str(stop)
-    )
+    env = dict(os.environ, FLEXSAT_STOP_AT="montecarlo.dask.submitted", FLEXSAT_STOP_FILE=str(stop))
     proc = subprocess.Popen(  # noqa: S603
         [sys.executable, "-m", "flexsat", "montecarlo", "mc.toml", "--out", "s.zarr"]
         + ["--no-progress", "--workers", "2"],
@@ -72,7 +70,9 @@ def test_a_stopped_dask_study_ends_at_once_in_one_line_and_leaves_no_process(tmp
         proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=60)
     latency = time.perf_counter() - sent
-    status, said = (130, "interrupted (Ctrl-C)") if how == "ctrl-c" else (143, "terminated (SIGTERM)")
+    status, said = (
+        (130, "interrupted (Ctrl-C)") if how == "ctrl-c" else (143, "terminated (SIGTERM)")
+    )
     assert proc.returncode == status, err
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1, err  # no log lines of distributed's around it

@@ -13,7 +13,7 @@ from .._messages import error_line
 from ._exit_status import EXIT_INTEGRATION, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, EXIT_USAGE
 from ._model_commands import _config_cmd, _linearize, _modes, _plot, _simulate
 from ._montecarlo_commands import _montecarlo, _report
-from ._output import _print_cache_counts, _written
+from ._output import _WRITTEN, _print_cache_counts, _written
 from ._parser import _parser
 from ._signals import _SIGNALLED, Terminated, _in_worker_thread, _on_signal
 from ._study_commands import _design_cmd, _fit_cmd, _sensitivity_cmd, _stability_cmd
@@ -47,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
 
+    _WRITTEN.clear()  # the files of this invocation (main may run several times in a process)
     previous = {
         signal.SIGINT: signal.signal(signal.SIGINT, _on_signal),
         signal.SIGTERM: signal.signal(signal.SIGTERM, _on_signal),
@@ -103,9 +104,19 @@ def _run_command(args) -> int:
         print(error_line(err), file=sys.stderr)
         return EXIT_INTEGRATION
     except (ValueError, OSError) as err:
-        # OSError covers FileNotFoundError and unwritable output paths.
-        print(error_line(err), file=sys.stderr)
+        # OSError covers FileNotFoundError, unwritable output paths and a file that could not
+        # be written (WriteError: a full disk, say), after which the line names those written.
+        print(error_line(err) + _written_too(err), file=sys.stderr)
         return EXIT_USAGE
+
+
+def _written_too(err: BaseException) -> str:
+    """``; r.nc was written`` after a file that could not be written, if others were."""
+    from .._files import WriteError
+
+    if not isinstance(err, WriteError) or not _WRITTEN:
+        return ""
+    return f"; {', '.join(_WRITTEN)} {'was' if len(_WRITTEN) == 1 else 'were'} written"
 
 
 def _interrupted(args, err: KeyboardInterrupt) -> int:
