@@ -128,8 +128,10 @@ def test_simulate_wall_time_is_the_whole_command(simulated):
     line = _line(text, "wall time")
     reported = float(line.split()[2])
     # The whole call, measured around main(): only the print after the clock is read is left
-    # out (a few ms; 5% leaves room for a slow machine).
-    assert 0.95 * seconds <= reported <= seconds
+    # out (a few ms; 5% leaves room for a slow machine). The line rounds to 0.01 s.
+    digits = line.split()[2].split(".")[-1]
+    half_unit = 0.5 * 10.0 ** -len(digits)
+    assert 0.95 * seconds - half_unit <= reported <= seconds + half_unit
     assert "whole command" in line and "compilation included" not in line
 
 
