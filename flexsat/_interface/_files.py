@@ -65,6 +65,27 @@ def release_temporary(path: Path) -> None:
         _PENDING.discard(Path(path))
 
 
+def rename_pending(src: Path, dst: Path, *, pending: bool = False, then=None) -> None:
+    """Rename `src` to `dst` (``os.rename``: atomic) as one step against ``abandon``: either the
+    rename happens before ``abandon`` starts (which waits for it), or not at all (a process
+    already closing raises ``KeyboardInterrupt`` instead). `src` stops being a temporary;
+    with `pending`, `dst` becomes one (an old store set aside to be removed). `then` (a
+    callable) runs right after the rename, still before any ``abandon``.
+
+    **Raises:** ``KeyboardInterrupt`` if the process is closing; ``OSError`` from the rename.
+    """
+    with _PENDING_LOCK:
+        if _CLOSING.is_set():
+            raise KeyboardInterrupt("the process is closing")
+        os.rename(src, dst)
+        _PENDING.discard(Path(src))
+        if pending:
+            _PENDING.add(Path(dst))
+        if then is not None:
+            then()
+    _fsync_dir(Path(dst).parent)
+
+
 def abandon() -> list[Path]:
     """Remove every temporary still being written, and refuse new ones: for a process about to
     exit on an interruption (``os._exit``), so that it leaves no partial output behind."""
@@ -216,6 +237,7 @@ __all__ = [
     "check_outputs",
     "register_temporary",
     "release_temporary",
+    "rename_pending",
     "write_bytes",
     "write_text",
 ]

@@ -9,12 +9,17 @@ it): the skeleton's record ``skeleton``, one done-marker ``chunk_NNNNNN`` per fi
 and the writer's lock file ``LOCK``.
 
 Crash safety: the whole skeleton (arrays filled with their fill values, coordinates, attributes,
-its record) is built in a temporary directory and renamed into place, so a store either exists
-complete or not at all. A chunk's results are written first (every Zarr chunk file, even one of
-fill values only); then the chunk is marked done by its marker, a JSON file written to a
-temporary name, flushed, fsynced and renamed. A run killed at any moment (kill -9 included)
-leaves at worst a chunk with data but no mark, which a resumed run recomputes and overwrites
-with the same values.
+its record) is built in a temporary folder beside the store, ``.NAME.XXXXXXXX``, and renamed into
+place in one rename, so a store either exists complete or not at all; an interrupted command line
+waits for the rename or prevents it (``_files.rename_pending``) before it removes its
+temporaries. ``--overwrite`` first renames the old store aside (``.NAME.old.XXXXXXXX``), in one
+rename too, then removes it: a stop leaves the old store whole or none. A chunk's results are
+written first (every Zarr chunk file, even one of fill values only); then the chunk is marked
+done by its marker, a JSON file written to a temporary name, flushed, fsynced and renamed. A run
+killed at any moment (kill -9 included) leaves at worst a chunk with data but no mark, which
+readers skip (``flexsat._interface._montecarlo._open``) and a resumed run recomputes and
+overwrites with the same values; and temporaries beside the store, which the next run on it
+removes (``_store_lock.remove_leftovers``).
 
 Integrity: the skeleton's record holds the size and SHA-256 of every metadata file
 (``zarr.json``) and of the coordinates' chunk files; a chunk's marker holds those of every Zarr
@@ -24,29 +29,25 @@ fill values or as a codec error. A resumed run recomputes the damaged chunks, re
 coordinates and rebuilds a lost array ``zarr.json`` when this Zarr rebuilds the recorded bytes;
 the root ``zarr.json`` (the run's configuration) and the skeleton's record cannot be rebuilt.
 
-One writer at a time: a writer holds ``fcntl.flock`` on ``_progress/LOCK`` for its whole run
-(and, while it creates or replaces the store, on the sibling ``.NAME.lock``); the kernel drops
-the lock when the process dies, so a killed run never leaves a stale lock. The file names the
-holder (host, pid, start time) for the message a second writer gets.
+One writer at a time: ``flexsat._interface._store_lock`` (``flock`` on the store's folder, and on
+a sibling ``.NAME.lock`` while a store is created or replaced).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import datetime
-import fcntl
+import errno
 import json
 import os
 import shutil
-import socket
 import tempfile
 import warnings
 from pathlib import Path
 
-from ._files import register_temporary, release_temporary
-from ._messages import flat
+from .._numerics._stop_points import reached, register
+from ._files import register_temporary, release_temporary, rename_pending
+from ._store_lock import PROGRESS, WriterLock, lock_folder, writer
 from ._store_records import (
-    chunk_keys,
     digest,
     file_problem,
     files_record,
@@ -54,11 +55,40 @@ from ._store_records import (
     write_json,
 )
 
-PROGRESS = "_progress"
 SKELETON = "skeleton"
-LOCK = "LOCK"
 FORMAT = "flexsat-montecarlo-2"
 OLD_FORMATS = ("flexsat-montecarlo-1",)  # done-markers without checksums
+
+
+# The instants of a store's life at which the reliability tests stop a run.
+SKELETON_BUILT = register("store.skeleton_built", "the skeleton's arrays built in its temporary")
+SKELETON_RENAMING = register(
+    "store.skeleton_renaming", "the skeleton complete, just before its rename"
+)
+SKELETON_PLACED = register("store.skeleton_placed", "just after the skeleton's rename into place")
+OLD_SETTING_ASIDE = register(
+    "store.old_setting_aside", "--overwrite: just before the old store's rename aside"
+)
+OLD_SET_ASIDE = register("store.old_set_aside", "--overwrite: the old store renamed aside")
+OLD_HALF_REMOVED = register("store.old_half_removed", "--overwrite: half the old store removed")
+CHUNK_PARTLY_WRITTEN = register(
+    "store.chunk_partly_written", "half of a chunk's arrays written, not marked done"
+)
+CHUNK_MARKED = register("store.chunk_marked", "a chunk's done-marker just written")
+
+# What this process has done to each store (absolute path -> "replacing": the old store is
+# being set aside and removed for --overwrite; "created": a new store is in place), for the
+# message of an interrupted command line.
+_STAGES: dict[str, str] = {}
+
+
+def stage(path: Path) -> str | None:
+    """What this process has done to the store at `path` (None: nothing; see ``_STAGES``)."""
+    return _STAGES.get(os.path.abspath(path))
+
+
+def _set_stage(path: Path, what: str) -> None:
+    _STAGES[os.path.abspath(path)] = what
 
 
 def _zarr():
@@ -71,7 +101,8 @@ def _zarr():
 
 
 def _build_arrays(root: Path, variables: dict, chunk_size: int):
-    group = _zarr().open_group(root, mode="w", zarr_format=3)
+    # "w-": in the (empty) folder as it is. "w" would remove and recreate it, losing its lock.
+    group = _zarr().open_group(root, mode="w-", zarr_format=3)
     for name, (dims, shape, dtype, fill, var_attrs) in variables.items():
         chunks = tuple(
             min(chunk_size, s) if d == "sample" else max(s, 1) for d, s in zip(dims, shape)
@@ -96,38 +127,76 @@ def create_store(
     initial: dict | None = None,
     lock: WriterLock | None = None,
 ) -> None:
-    """Build the store's skeleton atomically.
+    """Build the store's skeleton in a temporary folder and rename it into place (one rename).
 
     **Arguments:** `variables`: name -> (dims, shape, dtype, fill_value, attrs); the first dim of
     each is ``sample`` unless the variable is a coordinate of another dim; `attrs`: the group's
     attributes; `initial`: name -> values written before the store appears (coordinates);
-    `lock`: the caller's ``WriterLock`` (holding the creation lock), which takes the new store's
-    lock before the store appears.
+    `lock`: the caller's ``WriterLock`` (holding the creation lock), which locks the temporary
+    folder, so that the store is locked from the instant it appears.
+
+    **Raises:** ``ValueError`` if another process created the store meanwhile.
     """
     path = Path(path)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
     register_temporary(tmp)  # removed by an interrupted command line on its way out
     try:
-        root = tmp / "store.zarr"
-        group = _build_arrays(root, variables, chunk_size)
+        if lock is not None:
+            lock.hold_store(tmp)
+        group = _build_arrays(tmp, variables, chunk_size)
         group.attrs.update(attrs)
         initial = initial or {}
         for name, values in initial.items():
             _filled(group[name])[:] = values
-        (root / PROGRESS).mkdir()
+        reached(SKELETON_BUILT)
+        (tmp / PROGRESS).mkdir()
         record = {
-            "metadata": metadata_record(root, variables),
-            "initial": files_record(root, group, initial, None),
+            "metadata": metadata_record(tmp, variables),
+            "initial": files_record(tmp, group, initial, None),
         }
-        write_json(root / PROGRESS / SKELETON, record)
+        write_json(tmp / PROGRESS / SKELETON, record)
         if lock is not None:
-            lock.hold_store(root / PROGRESS / LOCK)
-        os.replace(root, path)
+            lock.name_holder(tmp)
+        reached(SKELETON_RENAMING)
+        try:
+            rename_pending(tmp, path, then=lambda: _set_stage(path, "created"))
+        except OSError as err:
+            if err.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                raise
+            raise ValueError(
+                f"store {path} is in use by {writer(path) or 'another process'} (created "
+                "meanwhile); wait for it or stop it"
+            ) from None
         if lock is not None:
             lock.release_creation()
+        reached(SKELETON_PLACED)
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
         release_temporary(tmp)
+
+
+def remove_store(path: Path) -> None:
+    """Remove the store `path` (held by this process): renamed aside first, in one rename, so
+    that a stop leaves the old store whole or none (then its remains, ``.NAME.old.XXXXXXXX``, are
+    removed by this interrupted command line, or by the next run on the store)."""
+    path = Path(path)
+    aside = Path(tempfile.mkdtemp(prefix=f".{path.name}.old.", dir=path.parent))
+    register_temporary(aside)
+    reached(OLD_SETTING_ASIDE)
+    _set_stage(path, "replacing")
+    rename_pending(path, aside, pending=True)  # over the empty folder: atomic
+    reached(OLD_SET_ASIDE)
+    entries = sorted(aside.iterdir())
+    for i, entry in enumerate(entries):
+        if i == len(entries) // 2:
+            reached(OLD_HALF_REMOVED)
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry)
+        else:
+            entry.unlink()
+    aside.rmdir()
+    release_temporary(aside)
 
 
 def open_group(path: Path, mode: str = "r"):
@@ -176,7 +245,9 @@ def _filled(arr):
 def write_chunk(path: Path, start: int, stop: int, data: dict) -> None:
     """Write rows ``start:stop`` of each variable in `data` (name -> array)."""
     group = open_group(path, mode="r+")
-    for name, values in data.items():
+    for i, (name, values) in enumerate(data.items()):
+        if i == len(data) // 2:
+            reached(CHUNK_PARTLY_WRITTEN)
         _filled(group[name])[start:stop] = values
 
 
@@ -190,6 +261,7 @@ def mark_done(path: Path, chunk: int, names) -> None:
     path = Path(path)
     files = files_record(path, open_group(path), names, chunk)
     write_json(_marker(path, chunk), {"chunk": chunk, "files": files})
+    reached(CHUNK_MARKED)
 
 
 def unmark(path: Path, chunks) -> None:
@@ -256,8 +328,9 @@ def _chunk_damage(path: Path, chunk: int) -> list[tuple[str, str]]:
     return out
 
 
-def verify(path: Path) -> Damage:
-    """Compare the store's files with their records (sizes and SHA-256 hashes).
+def verify(path: Path, chunks=None) -> Damage:
+    """Compare the store's files with their records (sizes and SHA-256 hashes): the metadata,
+    the coordinates and the done chunks (`chunks`: those of them to check; default all).
 
     **Returns:** the ``Damage`` found (empty: the store is intact).
 
@@ -282,7 +355,7 @@ def verify(path: Path) -> Damage:
             if problem:
                 damage.initial[name] = f"{problem} {key}" if "chunk file" in problem else problem
                 break
-    for chunk in sorted(done_chunks(path)):
+    for chunk in sorted(done_chunks(path) if chunks is None else chunks):
         found = _chunk_damage(path, chunk)
         if found:
             damage.chunks[chunk] = found
@@ -299,6 +372,7 @@ def rebuild_metadata(path: Path, files, variables: dict, chunk_size: int) -> lis
     recorded = read_skeleton(path)["metadata"]
     names = {f.rsplit("/", 1)[0] for f in files}
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.meta.", dir=path.parent))
+    fd = lock_folder(tmp)  # in use: not a leftover of a killed run
     failed = []
     try:
         root = tmp / "store.zarr"
@@ -312,6 +386,7 @@ def rebuild_metadata(path: Path, files, variables: dict, chunk_size: int) -> lis
             os.replace(built, path / file)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+        os.close(fd)
     return failed
 
 
@@ -326,128 +401,13 @@ def rewrite_initial(path: Path, initial: dict) -> None:
     write_json(path / PROGRESS / SKELETON, record)
 
 
-def undone_problems(path: Path, n_chunks: int, names) -> list[tuple[int, str, str]]:
-    """(chunk, array, error) of the chunks not marked done whose files (a run stopped while it
-    wrote them) cannot be decoded."""
-    path = Path(path)
-    done = done_chunks(path)
-    group = open_group(path)
-    out = []
-    for name in names:
-        arr = group[name]
-        for chunk in range(min(n_chunks, arr.cdata_shape[0] if arr.ndim else 0)):
-            if chunk in done:
-                continue
-            keys = chunk_keys(arr, chunk)
-            if not any((path / name / k).exists() for k in keys):
-                continue
-            rows = arr.chunks[0]
-            try:
-                arr[chunk * rows : (chunk + 1) * rows]
-            except Exception as err:  # noqa: BLE001  (any codec error: the file is damaged)
-                out.append((chunk, name, flat(err) or type(err).__name__))
-    return out
-
-
 def open_dataset(path: Path):
-    """The store as an ``xarray.Dataset`` (lazy, dask-backed)."""
+    """The store as an ``xarray.Dataset`` (lazy, dask-backed: one dask chunk per Zarr chunk)."""
     import xarray as xr
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return xr.open_zarr(Path(path), consolidated=False)
-
-
-# --- one writer at a time ----------------------------------------------------------------------
-
-
-def _holder(fd: int) -> str:
-    try:
-        info = json.loads(os.pread(fd, 4096, 0))
-        return f"pid {info['pid']} on host {info['host']} since {info['since']}"
-    except (OSError, ValueError, KeyError, TypeError):
-        return "another process"
-
-
-class WriterLock:
-    """The lock of the one process that writes a store (see the module docstring).
-
-    ``hold_store`` takes the store's lock file, ``hold_creation`` the sibling one that guards
-    creating (or replacing) the store; both fail at once if another process holds them. Used as
-    a context manager, which releases both.
-    """
-
-    def __init__(self, path: Path):
-        self.path = Path(path)
-        self.since = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-        self._store_fd: int | None = None
-        self._creation_fd: int | None = None
-
-    @property
-    def creation_file(self) -> Path:
-        return self.path.parent / f".{self.path.name}.lock"
-
-    def _take(self, file: Path) -> int:
-        fd = os.open(file, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = _holder(fd)
-            os.close(fd)
-            raise ValueError(
-                f"store {self.path} is in use by {holder}; wait for it or stop it"
-            ) from None
-        info = {"host": socket.gethostname(), "pid": os.getpid(), "since": self.since}
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, json.dumps(info).encode(), 0)
-        return fd
-
-    def hold_store(self, file: Path | None = None) -> None:
-        """Take the store's lock (`file`: its lock file, default ``STORE/_progress/LOCK``)."""
-        fd = self._take(self.path / PROGRESS / LOCK if file is None else file)
-        if self._store_fd is not None:
-            os.close(self._store_fd)
-        self._store_fd = fd
-
-    def hold_creation(self) -> None:
-        if self._creation_fd is None:
-            self._creation_fd = self._take(self.creation_file)
-
-    def release_creation(self) -> None:
-        if self._creation_fd is not None:
-            # Unlinked while held: a process that opened it meanwhile finds the store existing
-            # once it gets the lock, and then asks for the store's own lock.
-            self.creation_file.unlink(missing_ok=True)
-            os.close(self._creation_fd)
-            self._creation_fd = None
-
-    def release(self) -> None:
-        self.release_creation()
-        if self._store_fd is not None:
-            os.close(self._store_fd)
-            self._store_fd = None
-
-    def __enter__(self) -> WriterLock:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.release()
-
-
-def writer(path: Path) -> str | None:
-    """Who writes the store now ("pid P on host H since T"; None: nobody). It probes the lock
-    for an instant, so it is for explaining a problem found, not for polling."""
-    try:
-        fd = os.open(Path(path) / PROGRESS / LOCK, os.O_RDONLY)
-    except OSError:
-        return None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return _holder(fd)
-    finally:
-        os.close(fd)  # releases the shared lock, if taken
-    return None
+        return xr.open_zarr(Path(path), consolidated=False, chunks={})
 
 
 __all__ = [
@@ -461,10 +421,11 @@ __all__ = [
     "open_dataset",
     "open_group",
     "read_attrs",
+    "remove_store",
+    "stage",
     "read_skeleton",
     "rebuild_metadata",
     "rewrite_initial",
-    "undone_problems",
     "unmark",
     "verify",
     "write_chunk",

@@ -6,6 +6,7 @@ resumes it, the repair of what can be repaired, and the writing of a finished ch
 from __future__ import annotations
 
 import hashlib
+import shutil
 import warnings
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import numpy as np
 from ..._studies._montecarlo_kernel import RESULT_CODES, SERIES, SUMMARIES
 from ..._version import __version__
 from .. import _store
+from .._store_lock import remove_leftovers
 from ._build import MonteCarloRun
 from ._plan import StepPlan
 
@@ -85,12 +87,33 @@ def _codes_attr() -> dict:
 _START_OVER = "start over with `flexsat montecarlo CONFIG --out STORE --overwrite`"
 
 
+def _leftover(path: Path) -> bool:
+    """Whether `path` is a folder that an interrupted creation by an older flexsat left: empty,
+    or holding only ``_progress/LOCK``."""
+    try:
+        names = {e.name for e in path.iterdir()}
+        if not names <= {_store.PROGRESS}:
+            return False
+        return not names or {e.name for e in (path / _store.PROGRESS).iterdir()} <= {"LOCK"}
+    except OSError:
+        return False
+
+
+def _note_leftovers(path: Path, lock: _store.WriterLock) -> None:
+    """Remove (and warn of) what killed runs left beside the store: a stale creation lock
+    (``lock.notes``) and temporary folders. `lock` holds the creation lock."""
+    for note in [*lock.notes, *remove_leftovers(path)]:
+        warnings.warn(f"store {path}: {note}", stacklevel=4)
+    lock.notes.clear()
+
+
 def _check_store(
     path: Path, config_toml: str, overwrite: bool, lock: _store.WriterLock
 ) -> dict | None:
     """Check (or, with `overwrite`, remove) an existing store at `path`, taking its writer's
     `lock`; its attributes when it holds this run (to resume), None when a new store is to be
-    created (then `lock` holds the creation lock).
+    created (then `lock` holds the creation lock). What killed runs left beside the store is
+    removed, with a warning.
 
     **Raises:** ``ValueError`` for a store of another run, of an older format or with damaged
     root metadata, a path that is not a store, or a store in use by another process;
@@ -98,25 +121,39 @@ def _check_store(
     """
     fingerprint = _fingerprint(config_toml)
     if path.exists() and overwrite:
-        if not _store.is_store(path):
+        if not _store.is_store(path) and not _leftover(path):
             raise ValueError(
                 f"{path}: exists and is not a flexsat Monte Carlo store; not removing it"
             )
         lock.hold_store()
         lock.hold_creation()
-        import shutil
-
-        shutil.rmtree(path)
-    if not path.exists():
+        _note_leftovers(path, lock)
+        _store.remove_store(path)
+    if not path.exists() or _leftover(path):
         if not path.parent.is_dir():
             raise FileNotFoundError(f"output folder not found: {path.parent} (for {path})")
         lock.hold_creation()
-        if not path.exists():
+        if not path.exists() or _leftover(path):
+            _note_leftovers(path, lock)
+            if path.exists():  # nothing of value: the skeleton's rename replaces an empty one
+                if any(path.iterdir()):
+                    warnings.warn(
+                        f"store {path}: removed the empty store folder an interrupted run left",
+                        stacklevel=3,
+                    )
+                shutil.rmtree(path)
             return None
         # Another process created it while this one waited for the creation lock.
     if not _store.is_store(path):
         raise ValueError(f"{path}: exists and is not a flexsat Monte Carlo store")
     lock.hold_store()
+    if not lock.holds_creation():
+        try:  # to clean what a run killed while it created or replaced the store left
+            lock.hold_creation()
+        except ValueError:
+            pass  # another process is about to find the store there, and ask for its lock
+    if lock.holds_creation():
+        _note_leftovers(path, lock)
     lock.release_creation()
     try:
         attrs = _store.read_attrs(path)

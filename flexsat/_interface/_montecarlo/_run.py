@@ -39,14 +39,17 @@ def monte_carlo(
     - `store`: the store's directory (created; if it holds this same run, the run resumes: the
       store is verified first, a damaged chunk is recomputed and lost array metadata rebuilt,
       with a warning, and only the chunks not yet marked done are computed). The run holds
-      the store's lock throughout: a second run on the same store fails at once.
+      the store's lock throughout: a second run on the same store fails at once. What runs
+      killed on this store left beside it (temporary folders, a stale creation lock) is
+      removed, with a warning.
     - `scheduler`: address of a Dask distributed scheduler (``tcp://host:8786``), or
     - `client`: a ``distributed.Client`` to use, or
     - `workers`: run on a local pool of this many worker processes (a Dask ``LocalCluster``);
       none of the three: run in this process.
     - `progress`: ``True`` for progress on stderr (samples done and failed: a bar on a terminal,
       else a line per chunk), or a callable taking each line.
-    - `overwrite`: discard an existing store of this path first.
+    - `overwrite`: discard an existing store of this path first (renamed aside in one rename,
+      then removed: a stop leaves the old store whole or none).
 
     **Returns:** the store as an ``xarray.Dataset`` (``open_monte_carlo``).
 
