@@ -33,7 +33,8 @@ def summarize_monte_carlo(ds) -> dict:
     """Statistics of a Monte Carlo dataset (``flexsat.open_monte_carlo``) as a dict.
 
     Percentiles are over the successful samples; the capture probability is over the samples
-    that ran (failed samples count as not captured), with its 95 % Wilson interval.
+    that ran (failed samples count as not captured), with its 95 % Wilson interval. The samples
+    of chunks not marked done are not read (``open_monte_carlo``); ``skipped`` counts them.
     """
     result = np.asarray(ds["result"].values)
     ran = result >= 0
@@ -63,6 +64,8 @@ def summarize_monte_carlo(ds) -> dict:
         "capture_probability": captured.sum() / n_ran if n_ran else math.nan,
         "capture_probability_95": (lo, hi),
         "complete": bool(ds.attrs.get("complete", True)),
+        "skipped": int(ds.attrs.get("samples_skipped", 0)),
+        "skipped_chunks": int(ds.attrs.get("chunks_skipped", 0)),
         "statistics": stats,
         "units": {
             "capture_probability": "1",
@@ -75,9 +78,14 @@ def summarize_monte_carlo(ds) -> dict:
 def monte_carlo_report(ds) -> str:
     """The printed report of a Monte Carlo dataset."""
     s = summarize_monte_carlo(ds)
+    n, k = s["skipped"], s["skipped_chunks"]
+    skipped = (
+        f"; {n} sample{'s' * (n != 1)} of {k} chunk{'s' * (k != 1)} not marked done "
+        f"{'were' if n != 1 else 'was'} skipped"
+    )
     lines = [
         f"samples      {s['ran']} of {s['samples']} run"
-        + ("" if s["complete"] else " (INCOMPLETE: resume with the same command)"),
+        + ("" if s["complete"] else f" (INCOMPLETE: resume with the same command{skipped})"),
         f"succeeded    {s['succeeded']}, failed {s['failed']}"
         + (
             " (" + ", ".join(f"{k}: {v}" for k, v in sorted(s["failure_kinds"].items())) + ")"
