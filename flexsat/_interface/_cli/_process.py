@@ -103,8 +103,10 @@ def _run_command(args) -> int:
         print(error_line(err), file=sys.stderr)
         return EXIT_INTEGRATION
     except (ValueError, OSError) as err:
-        # OSError covers FileNotFoundError and unwritable output paths.
-        print(error_line(err), file=sys.stderr)
+        # OSError covers FileNotFoundError and unwritable output paths. After a signal, an
+        # error of the worker is one the main thread's cleanup caused: its line is the one.
+        if not _SIGNALLED:
+            print(error_line(err), file=sys.stderr)
         return EXIT_USAGE
 
 
@@ -116,7 +118,7 @@ def _interrupted(args, err: KeyboardInterrupt) -> int:
     terminated = isinstance(err, Terminated) or signal.SIGTERM in _SIGNALLED[:1]
     how = "terminated (SIGTERM)" if terminated else "interrupted (Ctrl-C)"
     if args.command == "montecarlo":
-        saved = _montecarlo_saved(args.out)
+        saved = _montecarlo_saved(args.out, args.overwrite)
     else:
         saved = _written()
     print(f"\nflexsat: {how}: {args.command} stopped; {saved}", file=sys.stderr)
@@ -126,12 +128,23 @@ def _interrupted(args, err: KeyboardInterrupt) -> int:
     os._exit(code)
 
 
-def _montecarlo_saved(store) -> str:
+def _montecarlo_saved(store, overwrite: bool) -> str:
+    """What an interrupted ``montecarlo`` leaves at `store`, judged from the disk and from
+    what this process did to it (``_store.stage``), after ``abandon``: no store, the old store
+    untouched (``--overwrite`` had not set it aside), or a store to resume."""
     from .. import _store
 
     path = Path(store)
+    stage = _store.stage(path)
     if not _store.is_store(path):
+        if stage == "replacing":
+            return (
+                f"the old store {path} was removed (--overwrite) and no new store was created; "
+                "run the same command to start again"
+            )
         return "no store was created; run the same command to start again"
+    if overwrite and stage != "created":
+        return f"the old store {path} is untouched; run the same command to replace it"
     try:
         done = len(_store.done_chunks(path))
         total = int(_store.read_attrs(path).get("n_chunks", 0))
