@@ -140,3 +140,18 @@ def run_without_jax(argvs, env):
         timeout=120,
         check=False,
     )
+
+
+def store_values(ds) -> dict:
+    """A Monte Carlo dataset's values: name -> array (coordinates included)."""
+    return {name: np.asarray(ds[name].values) for name in [*ds.data_vars, *ds.coords]}
+
+
+def assert_same_values(ds, values):
+    """`ds` holds the very `values` (``store_values``) of another run of the same study."""
+    got = store_values(ds)
+    assert set(got) == set(values)
+    for name, v in values.items():
+        # The same compiled program on the same inputs: the very same bits.
+        equal_nan = v.dtype.kind == "f"
+        assert np.array_equal(got[name], v, equal_nan=equal_nan), name

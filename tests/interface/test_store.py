@@ -21,6 +21,8 @@ import time
 import numpy as np
 import pytest
 from helpers import MONTE_CARLO_TOML
+from helpers import assert_same_values as _assert_same
+from helpers import store_values as _values
 
 import flexsat as fs
 from flexsat._interface import _store
@@ -36,19 +38,6 @@ def finished(tmp_path_factory):
     ds = fs.monte_carlo(TOML, path).load()
     assert ds.attrs["complete"] == 1 and ds.attrs["chunks_done"] == 3
     return path, _values(ds)
-
-
-def _values(ds) -> dict:
-    return {name: np.asarray(ds[name].values) for name in [*ds.data_vars, *ds.coords]}
-
-
-def _assert_same(ds, values):
-    got = _values(ds)
-    assert set(got) == set(values)
-    for name, v in values.items():
-        # The same compiled program on the same inputs: the very same bits.
-        equal_nan = v.dtype.kind == "f"
-        assert np.array_equal(got[name], v, equal_nan=equal_nan), name
 
 
 def _copy(finished, tmp_path):
@@ -162,22 +151,19 @@ def test_damaged_root_metadata_is_named_and_starting_over_works(finished, tmp_pa
     _assert_same(fs.monte_carlo(TOML, path, overwrite=True).load(), finished[1])
 
 
-def test_unreadable_chunk_not_yet_done_is_named_and_completed_by_resuming(finished, tmp_path):
-    """A run killed while writing a chunk leaves a truncated file and no mark: the report
-    names it (no codec traceback, no silent fill values) and resuming completes it."""
+def test_an_unreadable_chunk_not_yet_done_is_never_read_and_resuming_completes_it(
+    finished, tmp_path
+):
+    """A run killed while writing a chunk leaves a truncated file and no mark: readers skip the
+    chunk (its samples read as not run; no codec error, no fill values taken for results) and
+    say so; resuming completes it."""
     path = _copy(finished, tmp_path)
     os.remove(path / "_progress" / "chunk_000001")
     _truncate(path / "rms_pointing_error" / "c" / "1")
-    with pytest.raises(ValueError, match=r"chunk 1 of rms_pointing_error \(not yet done: a run st"):
-        fs.open_monte_carlo(path)
-    # While a run holds the store, the same file is one it may be writing now.
-    proc = _holder(path, "store")
-    try:
-        with pytest.raises(ValueError, match=rf"a run \(pid {proc.pid} on host .*\) is writing it"):
-            fs.open_monte_carlo(path)
-    finally:
-        proc.kill()
-        proc.wait()
+    ds = fs.open_monte_carlo(path).load()
+    assert (ds.attrs["chunks_skipped"], ds.attrs["samples_skipped"]) == (1, 4)
+    np.testing.assert_array_equal(ds["result"].values[4:8], -1)
+    assert np.isnan(ds["rms_pointing_error"].values[4:8]).all()
     _assert_same(fs.monte_carlo(TOML, path).load(), finished[1])
 
 
