@@ -307,8 +307,8 @@ def test_a_chunk_killed_between_two_arrays_is_not_read(clean, tmp_path):
 
 HOLD = """\
 import sys, time
-from flexsat._interface import _store_lock
-lock = _store_lock.WriterLock(sys.argv[1])
+from flexsat._interface import _store
+lock = _store.WriterLock(sys.argv[1])
 lock.hold_store()
 print("held", flush=True)
 time.sleep(120)
