@@ -73,7 +73,7 @@ def main(argv=None) -> None:
     constant = large["peak_rss_mb"] - slope * large["file_mb"]
     print(f"peak ~ {constant:.0f} MB + {slope:.2f} x the file")
     data = {
-        "machine": machine(),
+        "machine": dict(machine(), dtype="float64"),  # the measured command's (flexsat enables x64)
         "runs": runs,
         "peak_per_file_mb": round(slope, 2),
         "peak_constant_mb": round(constant, 1),
