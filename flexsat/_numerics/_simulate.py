@@ -142,14 +142,39 @@ def _solve(
     return sol.ys, sol.result, sol.stats["num_steps"], ratio
 
 
+# Saves per batch of the derived outputs: the vectorised observables and Jacobi integral hold
+# intermediates (inertia tensors, mass matrices) of several times a save's size, so long runs
+# take them a batch at a time and the peak memory stays proportional to the output.
+DERIVED_BATCH = 8192
+
+
 @functools.partial(jax.jit, static_argnums=(3, 4))
-def _derived(coeffs: Coefficients, orbit: Orbit, ys, orientation: str, circular: bool):
+def _derived_batch(coeffs: Coefficients, orbit: Orbit, ys, orientation: str, circular: bool):
     def one(y):
         obs = state_observables(coeffs, y, orientation)
         jac = jacobi_integral(coeffs, orbit, y) if circular else jnp.nan
         return obs, jac
 
     return jax.vmap(one)(ys)
+
+
+def _derived(coeffs: Coefficients, orbit: Orbit, ys, orientation: str, circular: bool):
+    """The observables and the Jacobi integral of every save (numpy): in one program up to
+    ``DERIVED_BATCH`` saves, else a batch at a time (every batch of that shape, the last one
+    padded, so that one compiled program serves them all)."""
+    n = ys.shape[0]
+    if n <= DERIVED_BATCH:
+        out = _derived_batch(coeffs, orbit, jnp.asarray(ys), orientation, circular)
+        return jax.tree_util.tree_map(np.asarray, out)
+    parts = []
+    for start in range(0, n, DERIVED_BATCH):
+        batch = np.asarray(ys[start : start + DERIVED_BATCH])
+        pad = DERIVED_BATCH - batch.shape[0]
+        if pad:
+            batch = np.concatenate([batch, np.repeat(batch[-1:], pad, axis=0)])
+        out = _derived_batch(coeffs, orbit, jnp.asarray(batch), orientation, circular)
+        parts.append(jax.tree_util.tree_map(np.asarray, out))
+    return jax.tree_util.tree_map(lambda *leaves: np.concatenate(leaves)[:n], *parts)
 
 
 class Trajectory(eqx.Module):
@@ -434,8 +459,7 @@ def simulate(
             f"(last good save {n_ok} of {len(ts)}): {reason}"
         )
     circular = bool(float(orbit.eccentricity) == 0.0)
-    obs, jac = _derived(coeffs, orbit, jnp.asarray(ys), ic.orientation, circular)
-    obs = {name: np.asarray(v) for name, v in obs.items()}
+    obs, jac = _derived(coeffs, orbit, ys, ic.orientation, circular)
     big_n = sat.n_coordinates
     return Trajectory(
         time=ts,

@@ -274,3 +274,19 @@ def test_segmented_simulate_takes_the_steps_of_one_solve():
     np.testing.assert_array_equal(traj.quaternion, ys[:, 0:4])
     np.testing.assert_array_equal(traj.modal_q, ys[:, 7 : 7 + big_n])
     np.testing.assert_array_equal(traj.modal_qdot, ys[:, 7 + big_n : 7 + 2 * big_n])
+
+
+def test_long_runs_derive_their_outputs_a_batch_at_a_time_with_the_same_values(monkeypatch):
+    """The observables and the Jacobi integral of a long run are computed a batch of saves at a
+    time (bounded memory); batched (7 saves a batch, the last one padded) they equal the outputs
+    of one program over every save, to rounding (1e-14), in angles, tips and energy."""
+    from flexsat._numerics import _simulate
+
+    args = (_sat(), fs.Orbit(), _ic())
+    whole = fs.simulate(*args, duration_s=200.0, saves=30)
+    monkeypatch.setattr(_simulate, "DERIVED_BATCH", 7)
+    batched = fs.simulate(*args, duration_s=200.0, saves=30)
+    assert len(batched.time) == 30
+    for name in ("dcm", "pitch", "yaw", "roll", "tip_position", "tip_deflection", "jacobi"):
+        np.testing.assert_allclose(getattr(batched, name), getattr(whole, name), rtol=1e-14,
+                                   atol=1e-15, err_msg=name)
