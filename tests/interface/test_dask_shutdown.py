@@ -26,6 +26,22 @@ import psutil  # noqa: E402 -- a dependency of distributed
 import flexsat as fs  # noqa: E402
 
 
+@pytest.fixture(autouse=True, scope="module")
+def busy_dashboard_port():
+    """Distributed's default dashboard port held (as another cluster on the machine would hold
+    it): the study's one line must not gain distributed's "Port 8787 is already in use"."""
+    import socket
+
+    holder = socket.socket()
+    try:
+        holder.bind(("0.0.0.0", 8787))
+        holder.listen()
+    except OSError:
+        pass  # held already, by someone else
+    yield
+    holder.close()
+
+
 def _start(tmp_path):
     """The study running on two workers, at the stop point; with every process it started."""
     (tmp_path / "mc.toml").write_text(MONTE_CARLO_TOML.format(samples=200, chunk=1))

@@ -97,12 +97,15 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         client.close()
         return
     _start_resource_tracker_quietly()
+    # The worker processes log at "error" and above only: a study stopped while they compute
+    # cancels their tasks, which they would otherwise report as warnings on this terminal.
+    os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
     with _signals_blocked():  # inherited by the cluster's threads and its worker processes
         cluster = LocalCluster(
             n_workers=int(workers),
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=":0",  # a free port: no "8787 in use" warning beside another cluster
         )
     try:
         client = Client(cluster)
