@@ -155,3 +155,34 @@ def assert_same_values(ds, values):
         # The same compiled program on the same inputs: the very same bits.
         equal_nan = v.dtype.kind == "f"
         assert np.array_equal(got[name], v, equal_nan=equal_nan), name
+
+
+# A one-mode default satellite with a short run of fixed steps: the entry-point checks' model
+# (tests/numerics/test_entry_checks.py, test_entry_properties.py), one compiled program for all.
+ENTRY_SAT = fs.Satellite(
+    fs.Hub(mass=100.0, inertia=[10.0, 12.0, 8.0]),
+    fs.Booms(
+        length=15.0,
+        mass=0.3,
+        tip_mass=5.0,
+        bending_stiffness=5.0,
+        root_offset=[0.0, 0.5],
+        n_modes=1,
+    ),
+)
+ENTRY_ORBIT = fs.Orbit()
+ENTRY_IC = fs.InitialConditions(angles=[0.1, 0.0, 0.0])
+ENTRY_TS = jnp.linspace(0.0, 20.0, 3)
+# Fixed steps: the discrete solution is a smooth function of the parameters (a central
+# difference checks its derivative), and one compiled program serves the whole file.
+ENTRY_SETTINGS = fs.SolverSettings(fixed_steps=8)
+
+# A short command-line run of the default satellite (one mode, 0.05 orbits, 21 saves).
+SHORT_TOML = """\
+[booms]
+modes = 1
+
+[simulation]
+orbits = 0.05
+saves = 21
+"""

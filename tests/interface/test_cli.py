@@ -20,15 +20,8 @@ import flexsat as fs
 from flexsat.cli import main
 from flexsat.config import DEFAULT_TOML, load_config, parse_config
 from flexsat.io import load_results
+from helpers import SHORT_TOML
 
-SHORT_TOML = """\
-[booms]
-modes = 1
-
-[simulation]
-orbits = 0.05
-saves = 21
-"""
 
 # name: (dims, units)
 VARIABLES = {

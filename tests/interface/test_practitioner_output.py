@@ -7,6 +7,7 @@ smallest model runs where a real run is needed.
 
 import numpy as np
 import pytest
+from helpers import SHORT_TOML
 from matplotlib.image import imread
 
 from flexsat._studies._fit import observations
@@ -71,14 +72,6 @@ def test_fit_figure_shows_observables_with_residuals_in_display_units(fit_inputs
     assert height <= 1600 and width <= 1600
 
 
-SHORT_TOML = """\
-[booms]
-modes = 1
-
-[simulation]
-orbits = 0.05
-saves = 21
-"""
 
 
 @pytest.fixture(scope="module")

@@ -17,24 +17,12 @@ import pytest
 
 import flexsat as fs
 from flexsat import config
+from helpers import ENTRY_IC as IC
+from helpers import ENTRY_ORBIT as ORBIT
+from helpers import ENTRY_SAT as SAT
+from helpers import ENTRY_SETTINGS as SETTINGS
+from helpers import ENTRY_TS as TS
 
-SAT = fs.Satellite(
-    fs.Hub(mass=100.0, inertia=[10.0, 12.0, 8.0]),
-    fs.Booms(
-        length=15.0,
-        mass=0.3,
-        tip_mass=5.0,
-        bending_stiffness=5.0,
-        root_offset=[0.0, 0.5],
-        n_modes=1,
-    ),
-)
-ORBIT = fs.Orbit()
-IC = fs.InitialConditions(angles=[0.1, 0.0, 0.0])
-TS = jnp.linspace(0.0, 20.0, 3)
-# Fixed steps: the discrete solution is a smooth function of the parameters (a central
-# difference checks its derivative), and one compiled program serves the whole file.
-SETTINGS = fs.SolverSettings(fixed_steps=8)
 
 
 def _set(model, where, value):

@@ -23,22 +23,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import flexsat as fs
+from helpers import ENTRY_IC as IC
+from helpers import ENTRY_ORBIT as ORBIT
+from helpers import ENTRY_SAT as SAT
+from helpers import ENTRY_SETTINGS as SETTINGS
+from helpers import ENTRY_TS as TS
 
-SAT = fs.Satellite(
-    fs.Hub(mass=100.0, inertia=[10.0, 12.0, 8.0]),
-    fs.Booms(
-        length=15.0,
-        mass=0.3,
-        tip_mass=5.0,
-        bending_stiffness=5.0,
-        root_offset=[0.0, 0.5],
-        n_modes=1,
-    ),
-)
-ORBIT = fs.Orbit()
-IC = fs.InitialConditions(angles=[0.1, 0.0, 0.0])
-TS = jnp.linspace(0.0, 20.0, 3)
-SETTINGS = fs.SolverSettings(fixed_steps=8)
 CHEAP = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
