@@ -317,6 +317,10 @@ def save_results(ds: xr.Dataset, path: str | Path) -> None:
     write_bytes(path, _netcdf_bytes(ds))
 
 
+# The series every results file holds (``load_results`` requires them) and the figures plot.
+RESULT_SERIES = ("pitch", "yaw", "roll", "tip_deflection")
+
+
 def load_results(path: str | Path) -> xr.Dataset:
     """Read a results file written by ``save_results`` (fully loaded; the file is closed).
 
@@ -331,7 +335,7 @@ def load_results(path: str | Path) -> xr.Dataset:
             ds = ds.load()
     except OSError as err:
         raise ValueError(f"{path}: not a readable netCDF-4 file ({err})") from None
-    missing = [v for v in ("pitch", "yaw", "roll", "tip_deflection") if v not in ds]
+    missing = [v for v in RESULT_SERIES if v not in ds]
     if missing:
         raise ValueError(f"{path}: not a flexsat results file (no {', '.join(missing)})")
     return ds
@@ -341,9 +345,8 @@ def require_plottable(ds: xr.Dataset, path: str | Path) -> None:
     """Refuse (``ValueError``, one line naming the file) a results dataset whose plotted series
     (pitch, yaw, roll, the tip deflection) hold no finite value at all: its figure would be
     blank. A series with some finite values plots, with gaps where the values are not."""
-    series = ("pitch", "yaw", "roll", "tip_deflection")
-    empty = [name for name in series if not np.isfinite(np.asarray(ds[name].values)).any()]
-    if len(empty) == len(series):
+    empty = [n for n in RESULT_SERIES if not np.isfinite(np.asarray(ds[n].values)).any()]
+    if len(empty) == len(RESULT_SERIES):
         raise ValueError(
             f"{path}: {', '.join(empty)} hold no finite value (all NaN or infinite): nothing to plot"
         )
