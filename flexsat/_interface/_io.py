@@ -198,8 +198,8 @@ def _inertial_variables(traj) -> dict:
     nu = np.asarray(traj.true_anomaly, dtype=float)
     r, v, z = (np.asarray(a, dtype=float) for a in jax.vmap(traj.orbit.frame)(nu))
     # v_body = C v_orbital and v_orbital = z^T v_eci, so C_eci = C z^T (body axes i, ECI axes J).
-    c_eci = np.einsum("tij,tJj->tiJ", np.asarray(traj.dcm, dtype=float), z)
-    quat = np.stack([quat_from_dcm(c) for c in c_eci])
+    quat = quat_from_dcm(np.einsum("tij,tJj->tiJ", np.asarray(traj.dcm, dtype=float), z))
+    del z
     # The same rotation as q and -q: keep the sign continuous along the run.
     flips = np.cumprod(np.where(np.sum(quat[1:] * quat[:-1], axis=1) < 0, -1.0, 1.0))
     quat[1:] *= flips[:, None]

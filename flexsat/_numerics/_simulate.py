@@ -144,8 +144,10 @@ def _solve(
 
 # Saves per batch of the derived outputs: the vectorised observables and Jacobi integral hold
 # intermediates (inertia tensors, mass matrices) of several times a save's size, so long runs
-# take them a batch at a time and the peak memory stays proportional to the output.
-DERIVED_BATCH = 8192
+# take them a batch at a time and the peak memory stays proportional to the output. 2048: a
+# batch's intermediates are a few tens of MB at most, and 200,001 saves take no longer than
+# with larger batches (about 1 s on 2 cores).
+DERIVED_BATCH = 2048
 
 
 @functools.partial(jax.jit, static_argnums=(3, 4))
@@ -166,15 +168,23 @@ def _derived(coeffs: Coefficients, orbit: Orbit, ys, orientation: str, circular:
     if n <= DERIVED_BATCH:
         out = _derived_batch(coeffs, orbit, jnp.asarray(ys), orientation, circular)
         return jax.tree_util.tree_map(np.asarray, out)
-    parts = []
+    # Each batch's values copied into arrays of the whole run's length as it is done (the
+    # batches never exist all at once beside the result).
+    whole = None
     for start in range(0, n, DERIVED_BATCH):
         batch = np.asarray(ys[start : start + DERIVED_BATCH])
-        pad = DERIVED_BATCH - batch.shape[0]
-        if pad:
-            batch = np.concatenate([batch, np.repeat(batch[-1:], pad, axis=0)])
+        m = batch.shape[0]
+        if m < DERIVED_BATCH:
+            batch = np.concatenate([batch, np.repeat(batch[-1:], DERIVED_BATCH - m, axis=0)])
         out = _derived_batch(coeffs, orbit, jnp.asarray(batch), orientation, circular)
-        parts.append(jax.tree_util.tree_map(np.asarray, out))
-    return jax.tree_util.tree_map(lambda *leaves: np.concatenate(leaves)[:n], *parts)
+        if whole is None:
+            whole = jax.tree_util.tree_map(lambda a: np.empty((n, *a.shape[1:]), a.dtype), out)
+
+        def fill(dest, part, start=start, m=m):
+            dest[start : start + m] = np.asarray(part)[:m]
+
+        jax.tree_util.tree_map(fill, whole, out)
+    return whole
 
 
 class Trajectory(eqx.Module):

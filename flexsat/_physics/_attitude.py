@@ -75,52 +75,44 @@ def dcm_from_quat(q):
 
 
 def quat_from_dcm(c):
-    """The unit quaternion (q0 >= 0) with ``dcm_from_quat(q) == c`` (Shepperd's method, numpy)."""
-    r = np.asarray(c).T  # active rotation
-    tr = np.trace(r)
-    cands = np.array([tr, r[0, 0], r[1, 1], r[2, 2]])
-    i = int(np.argmax(cands))
-    if i == 0:
-        q0 = 0.5 * np.sqrt(1.0 + tr)
-        q = np.array(
-            [
-                q0,
-                (r[2, 1] - r[1, 2]) / (4 * q0),
-                (r[0, 2] - r[2, 0]) / (4 * q0),
-                (r[1, 0] - r[0, 1]) / (4 * q0),
-            ]
+    """The unit quaternion (q0 >= 0) with ``dcm_from_quat(q) == c`` (Shepperd's method, numpy).
+
+    `c` is one matrix (3, 3) or a stack of them (..., 3, 3); the result has shape (..., 4).
+    """
+    r = np.swapaxes(np.asarray(c, dtype=float), -1, -2)  # active rotation
+    shape = r.shape[:-2]
+    r = r.reshape(-1, 3, 3)
+    tr = np.trace(r, axis1=1, axis2=2)
+    largest = np.argmax(np.stack([tr, r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1), axis=1)
+    q = np.empty((r.shape[0], 4))
+    # Shepperd: the largest of |q0|, ..., |q3| from the diagonal, the others from the
+    # off-diagonal sums and differences divided by it (never by a small number).
+    for i in range(4):
+        m = largest == i
+        if not m.any():
+            continue
+        a = r[m]
+        t = tr[m]
+        diff = np.stack(
+            [a[:, 2, 1] - a[:, 1, 2], a[:, 0, 2] - a[:, 2, 0], a[:, 1, 0] - a[:, 0, 1]], axis=1
         )
-    elif i == 1:
-        q1 = 0.5 * np.sqrt(1.0 + 2 * r[0, 0] - tr)
-        q = np.array(
-            [
-                (r[2, 1] - r[1, 2]) / (4 * q1),
-                q1,
-                (r[0, 1] + r[1, 0]) / (4 * q1),
-                (r[0, 2] + r[2, 0]) / (4 * q1),
-            ]
-        )
-    elif i == 2:
-        q2 = 0.5 * np.sqrt(1.0 + 2 * r[1, 1] - tr)
-        q = np.array(
-            [
-                (r[0, 2] - r[2, 0]) / (4 * q2),
-                (r[0, 1] + r[1, 0]) / (4 * q2),
-                q2,
-                (r[1, 2] + r[2, 1]) / (4 * q2),
-            ]
-        )
-    else:
-        q3 = 0.5 * np.sqrt(1.0 + 2 * r[2, 2] - tr)
-        q = np.array(
-            [
-                (r[1, 0] - r[0, 1]) / (4 * q3),
-                (r[0, 2] + r[2, 0]) / (4 * q3),
-                (r[1, 2] + r[2, 1]) / (4 * q3),
-                q3,
-            ]
-        )
-    return q if q[0] >= 0 else -q
+        if i == 0:
+            big = 0.5 * np.sqrt(1.0 + t)
+            q[m, 0] = big
+            q[m, 1:] = diff / (4 * big)[:, None]
+            continue
+        k = i - 1
+        big = 0.5 * np.sqrt(1.0 + 2 * a[:, k, k] - t)
+        part = np.empty((a.shape[0], 4))
+        part[:, 0] = diff[:, k] / (4 * big)
+        for j in range(3):
+            if j == k:
+                part[:, 1 + j] = big
+            else:
+                part[:, 1 + j] = (a[:, j, k] + a[:, k, j]) / (4 * big)
+        q[m] = part
+    q = np.where(q[:, :1] >= 0, q, -q)
+    return q.reshape(*shape, 4)
 
 
 def _passive(axis: int, a):

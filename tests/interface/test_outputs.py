@@ -136,6 +136,53 @@ def test_inertial_quaternion_is_body_relative_to_eci():
     assert np.all(np.sum(q[1:] * q[:-1], axis=1) > 0)
 
 
+def test_quaternions_of_a_stack_of_matrices_are_each_matrix_s():
+    """``quat_from_dcm`` of a stack (T, 3, 3) is, bit for bit, the quaternion of each matrix
+    alone, in all four of Shepperd's branches (the largest of q0..q3 taken from the diagonal:
+    half-turns about each axis and random rotations), and each rotates vectors as its matrix."""
+    rng = np.random.default_rng(3)
+    mats = [_rotation(rng.normal(size=3), a) for a in rng.uniform(0, 2 * np.pi, 40)]
+    mats += [np.eye(3)] + [_rotation(np.eye(3)[k], np.pi - 1e-3) for k in range(3)]
+    stack = np.stack(mats)
+    quats = quat_from_dcm(stack)
+    assert quats.shape == (len(mats), 4)
+    assert quat_from_dcm(stack.reshape(2, -1, 3, 3)).shape == (2, len(mats) // 2, 4)
+    branches = set()
+    for c, q in zip(stack, quats, strict=True):
+        np.testing.assert_array_equal(q, quat_from_dcm(c))
+        branches.add(int(np.argmax(np.abs(q))))
+        assert q[0] >= 0 and abs(np.linalg.norm(q) - 1) < 1e-14
+        for axis in range(3):  # C[i, j] = x_i . z_j: q turns the body axis e_i into row i
+            np.testing.assert_allclose(_rotate(q, np.eye(3)[axis]), c[axis], atol=1e-13)
+    assert branches == {0, 1, 2, 3}
+
+
+def test_the_dataset_adds_little_to_the_trajectory_and_the_file_at_most_its_size():
+    """Memory proportional to the output: building the results dataset of a 20,000-save
+    trajectory allocates (numpy, ``tracemalloc``) under 3/4 of the file's size beyond the
+    trajectory (its inertial variables; no per-save objects), and rendering the file adds the
+    file's own size and little more."""
+    import tracemalloc
+
+    from flexsat._interface._io import _netcdf_bytes
+
+    traj = _trajectory(ORBIT, n_t=20_000)
+    size = len(_netcdf_bytes(trajectory_to_dataset(traj)))
+    tracemalloc.start()
+    try:
+        ds = trajectory_to_dataset(traj)
+        building = tracemalloc.get_traced_memory()[1]
+        tracemalloc.reset_peak()
+        held = tracemalloc.get_traced_memory()[0]
+        data = _netcdf_bytes(ds)
+        rendering = tracemalloc.get_traced_memory()[1] - held
+    finally:
+        tracemalloc.stop()
+    assert len(data) == size
+    assert building < 0.75 * size, (building, size)
+    assert rendering < 1.15 * size, (rendering, size)
+
+
 def test_cf_attributes_and_utc_epoch(tmp_path):
     """CF-1.10: Conventions, long_name on every variable, units on every numeric one; with
     [orbit] epoch, time_utc written as CF time 'seconds since EPOCH' and read back as UTC."""
