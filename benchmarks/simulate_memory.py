@@ -1,11 +1,13 @@
 """Peak memory of a long ``flexsat simulate`` against the size of the results file it writes.
 
 ``python -m benchmarks.simulate_memory [--quick] [--out PATH]`` runs ``flexsat simulate`` of the
-built-in default satellite (n = 2) for 5 orbits with 20,001 saves and for 50 orbits with 200,001
-saves (``--quick``: 0.5 and 5 orbits), each in a fresh process, without the compilation cache
-and without a figure, and records each one's peak resident memory (``ru_maxrss`` of the
-finished process, ``os.wait4``), the size of the results file, their ratio and the wall time;
-then the peak as a constant plus a multiple of the file size (the line through the two runs). The command is run with the
+built-in default satellite (n = 2) for 20 orbits with 2,001, 200,001 and 400,001 saves
+(``--quick``: 2 orbits, a tenth of the saves), each in a fresh process, without the
+compilation cache and without a figure, and records each one's peak resident memory
+(``ru_maxrss`` of the finished process, ``os.wait4``), the size of the results file and the
+wall time. The same steps, programs and imports in all three: the run with the fewest saves
+gives the constant, and the two long runs what each further byte of output costs (the slope
+between them, in bytes of memory per byte of file). The command is run with the
 environment's ``PYTHONPATH``, so another checkout is measured by pointing it there.
 """
 
@@ -55,28 +57,28 @@ def measure(orbits: int, saves: int) -> dict:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="0.5 and 5 orbits")
+    parser.add_argument("--quick", action="store_true", help="2 orbits, a tenth of the saves")
     parser.add_argument("--out", help="the JSON file (default benchmarks/results/...)")
     args = parser.parse_args(argv)
-    sizes = [(0.5, 2001), (5, 20001)] if args.quick else [(5, 20001), (50, 200001)]
+    orbits = 2 if args.quick else 20
+    saves = [201, 20001, 40001] if args.quick else [2001, 200001, 400001]
     runs = []
-    for orbits, saves in sizes:
-        r = measure(orbits, saves)
+    for n in saves:
+        r = measure(orbits, n)
         runs.append(r)
         print(
-            f"simulate {orbits} orbits, {saves} saves: peak {r['peak_rss_mb']} MB resident, "
-            f"file {r['file_mb']} MB ({r['peak_over_file']} x), {r['wall_s']} s"
+            f"simulate {orbits} orbits, {n} saves: peak {r['peak_rss_mb']} MB resident, "
+            f"file {r['file_mb']} MB, {r['wall_s']} s"
         )
-    small, large = runs
-    # Peak = constant + slope x file: the slope is what grows with the output.
-    slope = (large["peak_rss_mb"] - small["peak_rss_mb"]) / (large["file_mb"] - small["file_mb"])
-    constant = large["peak_rss_mb"] - slope * large["file_mb"]
-    print(f"peak ~ {constant:.0f} MB + {slope:.2f} x the file")
+    base, mid, large = runs
+    # What each byte of output costs: the slope between the two long runs.
+    slope = (large["peak_rss_mb"] - mid["peak_rss_mb"]) / (large["file_mb"] - mid["file_mb"])
+    print(f"peak ~ {base['peak_rss_mb']:.0f} MB + {slope:.2f} x the file")
     data = {
         "machine": dict(machine(), dtype="float64"),  # the measured command's (flexsat enables x64)
         "runs": runs,
         "peak_per_file_mb": round(slope, 2),
-        "peak_constant_mb": round(constant, 1),
+        "peak_constant_mb": base["peak_rss_mb"],
     }
     if args.out:
         import json
