@@ -37,6 +37,7 @@ re-exported here: ``flexsat.io`` is the one public home of every file format.
 from __future__ import annotations
 
 import datetime
+import functools
 import json
 from pathlib import Path
 
@@ -190,16 +191,39 @@ INERTIAL_FRAME = (
 )
 
 
-def _inertial_variables(traj) -> dict:
-    """The centre of mass's inertial position and velocity (the Keplerian orbit at the saved true
-    anomalies, ``Orbit.frame``) and the body's attitude relative to the inertial frame."""
+# Saves per block of the inertial variables (bounded temporaries; one compiled program for
+# every long run, a power of two of at least 64 saves for shorter ones).
+INERTIAL_BLOCK = 8192
+
+
+@functools.cache
+def _frames():
+    """The compiled orbital frames `(r, v, z)` at an array of true anomalies (one program per
+    length)."""
+    import equinox as eqx
     import jax
 
+    return eqx.filter_jit(lambda orbit, nu: jax.vmap(orbit.frame)(nu))
+
+
+def _inertial_variables(traj) -> dict:
+    """The centre of mass's inertial position and velocity (the Keplerian orbit at the saved true
+    anomalies, ``Orbit.frame``) and the body's attitude relative to the inertial frame, a block
+    of saves at a time."""
     nu = np.asarray(traj.true_anomaly, dtype=float)
-    r, v, z = (np.asarray(a, dtype=float) for a in jax.vmap(traj.orbit.frame)(nu))
-    # v_body = C v_orbital and v_orbital = z^T v_eci, so C_eci = C z^T (body axes i, ECI axes J).
-    quat = quat_from_dcm(np.einsum("tij,tJj->tiJ", np.asarray(traj.dcm, dtype=float), z))
-    del z
+    dcm = np.asarray(traj.dcm, dtype=float)
+    n = len(nu)
+    block = INERTIAL_BLOCK if n > INERTIAL_BLOCK else max(64, 1 << (n - 1).bit_length())
+    r, v, quat = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
+    for start in range(0, n, block):
+        part = nu[start : start + block]
+        m = len(part)
+        padded = np.concatenate([part, np.repeat(part[-1:], block - m)])
+        rb, vb, zb = (np.asarray(a, dtype=float)[:m] for a in _frames()(traj.orbit, padded))
+        r[start : start + m], v[start : start + m] = rb, vb
+        # v_body = C v_orbital, v_orbital = z^T v_eci: C_eci = C z^T (body axes i, ECI axes J).
+        c_eci = np.einsum("tij,tJj->tiJ", dcm[start : start + m], zb)
+        quat[start : start + m] = quat_from_dcm(c_eci)
     # The same rotation as q and -q: keep the sign continuous along the run.
     flips = np.cumprod(np.where(np.sum(quat[1:] * quat[:-1], axis=1) < 0, -1.0, 1.0))
     quat[1:] *= flips[:, None]

@@ -4,6 +4,7 @@ where the last stopped, with the host (``_monitor.HostMonitor``) between segment
 
 from __future__ import annotations
 
+import ctypes
 import time
 
 import diffrax
@@ -25,6 +26,14 @@ from ._settings import SolverSettings
 # tens of milliseconds); the program has no host callback, so the persistent compilation cache
 # can keep it.
 SEGMENT_STEPS = 1000
+
+# A run of more saves than this gives each segment a window of saves, from the first not yet
+# made, instead of all of them: the program's save buffers are the window's size however long
+# the run (and one compiled program serves every run length). A segment whose steps pass the
+# window's end (more saves in ``SEGMENT_STEPS`` steps than the window holds) is run again from
+# its start with a window at least twice the saves it passed (a power of two times this; a
+# new program), kept for the run's later segments.
+SAVE_WINDOW = 16384
 
 
 def _controller(settings: SolverSettings):
@@ -49,23 +58,30 @@ def _start_segments(sat, orbit, ic, t1, settings: SolverSettings, torque_law, lo
 
 
 @eqx.filter_jit
-def _segment(params, linear, minors0, ts, settings: SolverSettings, t0, y0, state, steps: int):
-    """At most `steps` steps from (`t0`, `y0`, `state`) towards ``ts[-1]``: the saves reached
-    (the others ``inf``; those before `t0` are not meaningful), the time and state reached,
-    the next state, the result code and the step counts."""
+def _segment(
+    params, linear, minors0, ts, t_end, settings: SolverSettings, t0, y0, state, steps: int
+):
+    """At most `steps` steps from (`t0`, `y0`, `state`) towards `t_end` (the run's end): the
+    values at the save times `ts` reached (the others ``inf``; those before `t0` are not
+    meaningful), the time and state reached, the next state, the result code and the step
+    counts. `ts` is every save of the run or a window of them (``SAVE_WINDOW``); the steps are
+    the same either way."""
     solver_state, controller_state, made_jump = state
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
         settings.diffrax_solver(linear),
         t0=t0,
-        t1=ts[-1],
+        t1=t_end,
         dt0=controller_state[1] - t0,
         y0=y0,
         args=params,
         # Every accepted step is saved too (at most `steps` states): the last is where the
         # next segment starts (a save at ``t1`` is not made when `steps` run out).
         saveat=diffrax.SaveAt(
-            subs=[diffrax.SubSaveAt(ts=jnp.maximum(ts, t0)), diffrax.SubSaveAt(steps=True)],
+            subs=[
+                diffrax.SubSaveAt(ts=jnp.clip(ts, t0, t_end)),
+                diffrax.SubSaveAt(steps=True),
+            ],
             solver_state=True,
             controller_state=True,
             made_jump=True,
@@ -102,6 +118,28 @@ def _segment_sizes(budget: int, fixed: bool):
     return sizes
 
 
+def _return_freed_memory() -> None:
+    """Give the memory freed on the C heap (the segments' save buffers, XLA's compilation
+    workspace) back to the operating system, where the C library can (glibc's ``malloc_trim``):
+    the outputs built next then raise the process's peak by their own size, not on top of
+    memory it no longer uses. Nothing happens elsewhere."""
+    try:
+        trim = ctypes.CDLL(None).malloc_trim
+    except (AttributeError, OSError):
+        return
+    trim(0)
+
+
+def _save_window(ts, done: int, window: int):
+    """The index of the first save of a segment's window and the window's save times (device):
+    every save if `window` is all of them, else `window` of them from save `done` (or the last
+    `window`: those before `done`, made already, are ignored)."""
+    if window >= len(ts):
+        return 0, jnp.asarray(ts, float)
+    first = min(done, len(ts) - window)
+    return first, jnp.asarray(ts[first : first + window], float)
+
+
 def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host):
     """``_solve``'s `(ys, result, counts)` for ``simulate``, one segment at a time, `host`
     (``HostMonitor``) called between segments."""
@@ -116,7 +154,8 @@ def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host
     # Leaves the jitted start returns as Python constants (made_jump) become arrays, as the
     # segments return them: the first segment then shares the others' compiled program.
     state = jax.tree_util.tree_map(jnp.asarray, state)
-    ts_dev = jnp.asarray(ts, float)
+    window = SAVE_WINDOW if len(ts) > SAVE_WINDOW else len(ts)
+    t_end = jnp.asarray(duration, float)
     ys = np.full((len(ts), y.shape[0]), np.inf)
     counts = np.zeros(3, np.int64)
     t, done = jnp.asarray(0.0, float), 0  # not weakly typed: the next segments get the same
@@ -125,10 +164,21 @@ def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host
     if report is not None:
         report.stage("compiling")
     for k, size in enumerate(_segment_sizes(budget, fixed)):
-        seg_ys, t, y, state, result, seg_counts = _segment(
-            params, linear, minors0, ts_dev, settings, t, y, state, size
-        )
-        t_reached = float(t)
+        begin = (t, y, state)
+        while True:
+            first, saves = _save_window(ts, done, window)
+            seg_ys, t, y, state, result, seg_counts = _segment(
+                params, linear, minors0, saves, t_end, settings, *begin, size
+            )
+            t_reached = float(t)
+            reached = int(np.searchsorted(ts, t_reached, side="right"))
+            if result == diffrax.RESULTS.successful:
+                reached = len(ts)
+            if reached - first <= window:
+                break
+            # More saves in these steps than the window holds: again, in a larger window.
+            grow = int(np.ceil(np.log2(2 * (reached - first) / window)))
+            window = min(len(ts), window * 2**grow)
         if report is not None and k == 0:
             report.stage(None)
             report.note(
@@ -136,15 +186,13 @@ def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host
                 f"{time.perf_counter() - start:.1f} s"
             )
         counts += np.asarray(seg_counts)
-        reached = int(np.searchsorted(ts, t_reached, side="right"))
-        if result == diffrax.RESULTS.successful:
-            reached = len(ts)
-        ys[done:reached] = np.asarray(seg_ys)[done:reached]
+        ys[done:reached] = np.asarray(seg_ys)[done - first : reached - first]
         done = reached
         host.check(t_reached / duration, int(counts[0]))
         if result != diffrax.RESULTS.max_steps_reached:
             break
+    _return_freed_memory()
     return ys, result, counts
 
 
-__all__ = ["SEGMENT_STEPS"]
+__all__ = ["SAVE_WINDOW", "SEGMENT_STEPS"]

@@ -38,7 +38,7 @@ from ._inputs import check_model, check_save_times, guarded, refuse_traced
 from ._monitor import BudgetError, HostMonitor
 from ._problem import MODEL_MARGIN, _out_of_range_event, _problem, _start_margin
 from ._progress import reporter
-from ._segments import _integrate_in_segments
+from ._segments import _integrate_in_segments, _return_freed_memory
 from ._settings import EXPONENTIAL_SOLVERS, SolverSettings, resolve_settings, run_length_s
 
 
@@ -470,6 +470,7 @@ def simulate(
         )
     circular = bool(float(orbit.eccentricity) == 0.0)
     obs, jac = _derived(coeffs, orbit, ys, ic.orientation, circular)
+    _return_freed_memory()  # the batches' buffers
     big_n = sat.n_coordinates
     return Trajectory(
         time=ts,

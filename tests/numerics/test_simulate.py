@@ -276,6 +276,39 @@ def test_segmented_simulate_takes_the_steps_of_one_solve():
     np.testing.assert_array_equal(traj.modal_qdot, ys[:, 7 + big_n : 7 + 2 * big_n])
 
 
+def test_long_runs_save_through_a_window_with_the_values_of_one_solve(monkeypatch):
+    """A run of more saves than ``SAVE_WINDOW`` gives each segment a window of the saves from
+    the first not yet made (buffers of the window's size, whatever the run's length); a segment
+    whose steps pass its window's end runs again in a larger one. The saves are, bit for bit,
+    those of one solve over the whole run, in every state component."""
+    from flexsat import config
+    from flexsat._numerics import _segments
+
+    monkeypatch.setattr(_segments, "SEGMENT_STEPS", 50)  # about 23 saves a segment
+    monkeypatch.setattr(_segments, "SAVE_WINDOW", 12)
+    windows = []
+    segment = _segments._segment
+
+    def spy(params, linear, minors0, ts, *args):
+        windows.append(ts.shape[0])
+        return segment(params, linear, minors0, ts, *args)
+
+    monkeypatch.setattr(_segments, "_segment", spy)
+    cfg = config.load_config(None)
+    traj = fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=3, saves=501)
+    assert windows[0] == 12 and 12 < max(windows) < 501  # a window, grown once it overflowed
+    assert len(windows) > traj.num_steps // 50  # a segment ran again in the larger window
+    ys, _, steps = fs.solve(cfg.satellite, cfg.orbit, cfg.initial, traj.time)
+    assert int(steps) == traj.num_steps
+    ys = np.asarray(ys)
+    big_n = 4 * cfg.satellite.booms.n_modes
+    np.testing.assert_array_equal(traj.quaternion, ys[:, 0:4])
+    np.testing.assert_array_equal(traj.omega, ys[:, 4:7])
+    np.testing.assert_array_equal(traj.modal_q, ys[:, 7 : 7 + big_n])
+    np.testing.assert_array_equal(traj.modal_qdot, ys[:, 7 + big_n : 7 + 2 * big_n])
+    np.testing.assert_array_equal(traj.true_anomaly, ys[:, 7 + 2 * big_n])
+
+
 def test_long_runs_derive_their_outputs_a_batch_at_a_time_with_the_same_values(monkeypatch):
     """The observables and the Jacobi integral of a long run are computed a batch of saves at a
     time (bounded memory); batched (7 saves a batch, the last one padded) they equal the outputs
