@@ -4,8 +4,8 @@ Regenerates the cached reference results as JSON under ``tests/data/reference/``
 their tables into ``docs/verification.md``. ``all`` (the default) is every part. Not part of
 CI: modes and static take about 15 minutes on two cores (compiling the chain's Hessian at each K
 dominates), the trajectories (the chain reduced to its lowest cantilever mode per plane, K = 16,
-32, 64) about 11 minutes a case; ``--quick`` uses coarser chains (to try the code, not for the
-cache).
+32, 64, 128) about 25 minutes a case; ``--quick`` uses coarser chains (to try the code, not for
+the cache). Each JSON records the sha256 of the sources that made it (``provenance.py``).
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from flexsat._interface._files import write_text
 from . import cases as C
 from .analysis import natural_frequencies
 from .chain import Chain, dcm_from_angles
+from .provenance import SOURCES, provenance, stale_sources
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "tests" / "data" / "reference"
@@ -42,7 +43,9 @@ def _meta(ks, seconds):
 
 
 def _write(name, payload):
+    """Write a part's JSON with its provenance: the sha256 of the sources that made it."""
     DATA.mkdir(parents=True, exist_ok=True)
+    payload = {**payload, "provenance": provenance(SOURCES[name])}
     write_text(DATA / f"{name}.json", json.dumps(payload, indent=1) + "\n")
     print(f"wrote {DATA / (name + '.json')}", flush=True)
 
@@ -56,6 +59,9 @@ def run_modes(ks, only=None):
         old = json.loads((DATA / "modes.json").read_text(encoding="utf-8"))
         if tuple(old["k_links"]) != tuple(ks):
             sys.exit(f"modes.json was made at K = {old['k_links']}, not {list(ks)}: rerun all")
+        changed = stale_sources(old.get("provenance"), SOURCES["modes"])
+        if changed:
+            sys.exit(f"modes.json was made by other code ({', '.join(changed)}): rerun all")
         out = {k: v for k, v in old["cases"].items() if k in C.MODE_CASES}
         before = old["seconds"]
     for name, case in C.MODE_CASES.items():
@@ -114,46 +120,58 @@ def run_static(ks):
     _write("static", {**_meta(ks, time.perf_counter() - t0), "cases": out})
 
 
+def trajectory_run(case, k, modes, ts, rtol=1e-11, atol=1e-13, label=""):
+    """One run of the chain at K = `k` reduced to its booms' lowest `modes` cantilever modes per
+    plane (``reduced.py``; 0: the rigid satellite) from ``cases.ANGLES``: (the result of
+    ``reduced.trajectory``, the cantilever frequencies or None)."""
+    from .reduced import Reduced, cantilever_basis
+    from .reduced import initial_state as reduced_start
+    from .reduced import trajectory as reduced_trajectory
+
+    dcm = dcm_from_angles(*C.ANGLES, orientation=case["orientation"])
+    ch = Chain.from_dict(case["satellite"], k)
+    phi, freqs = cantilever_basis(ch, modes) if modes else (np.zeros((4 * k, 0)), None)
+    red = Reduced(ch, jax.numpy.asarray(phi))
+    t_start = time.perf_counter()
+
+    def progress(frac, steps):
+        print(
+            f"  {label}: {frac:4.0%}, {steps} steps, {time.perf_counter() - t_start:.0f} s",
+            flush=True,
+        )
+
+    res = reduced_trajectory(
+        red, reduced_start(red, dcm), ts, rtol=rtol, atol=atol, progress=progress
+    )
+    print(
+        f"trajectory {label}: {res['steps']} steps, {res['seconds']:.1f} s, "
+        f"final angles {res['angles'][-1]}",
+        flush=True,
+    )
+    return res, freqs
+
+
+def trajectory_times(case, saves=201, orbits=2.0):
+    """The save times (s) of a trajectory case: `orbits` orbital periods, `saves` saves."""
+    orb = case["satellite"]["orbit"]
+    period = 2 * np.pi * np.sqrt(orb["semi_major_axis"] ** 3 / orb["mu"])
+    return np.linspace(0.0, orbits * period, saves)
+
+
 def run_trajectory(
     ks, cases=None, r=C.TRAJECTORY_MODES, saves=201, orbits=2.0, rtol=1e-11, atol=1e-13
 ):
     """2-orbit runs of the chain reduced to its booms' lowest r cantilever modes per plane
     (``reduced.py``), extrapolated in K; and of the rigid satellite (r = 0) once."""
-    from .reduced import Reduced, cantilever_basis
-    from .reduced import initial_state as reduced_start
-    from .reduced import trajectory as reduced_trajectory
-
     t0 = time.perf_counter()
     out = {}
     for name, case in C.TRAJECTORY_CASES.items():
         if cases and name not in cases:
             continue
-        orb = case["satellite"]["orbit"]
-        period = 2 * np.pi * np.sqrt(orb["semi_major_axis"] ** 3 / orb["mu"])
-        ts = np.linspace(0.0, orbits * period, saves)
-        dcm = dcm_from_angles(*C.ANGLES, orientation=case["orientation"])
+        ts = trajectory_times(case, saves, orbits)
 
         def run(k, modes, label):
-            ch = Chain.from_dict(case["satellite"], k)
-            phi, freqs = cantilever_basis(ch, modes) if modes else (np.zeros((4 * k, 0)), None)
-            red = Reduced(ch, jax.numpy.asarray(phi))
-            t_start = time.perf_counter()
-
-            def progress(frac, steps):
-                print(
-                    f"  {label}: {frac:4.0%}, {steps} steps, {time.perf_counter() - t_start:.0f} s",
-                    flush=True,
-                )
-
-            res = reduced_trajectory(
-                red, reduced_start(red, dcm), ts, rtol=rtol, atol=atol, progress=progress
-            )
-            print(
-                f"trajectory {name} {label}: {res['steps']} steps, {res['seconds']:.1f} s, "
-                f"final angles {res['angles'][-1]}",
-                flush=True,
-            )
-            return res, freqs
+            return trajectory_run(case, k, modes, ts, rtol, atol, f"{name} {label}")
 
         rigid, _ = run(ks[0], 0, "rigid")
         per_k, freqs = [], []
@@ -162,10 +180,6 @@ def run_trajectory(
             per_k.append(res)
             freqs.append(f[0].tolist())
         ang = np.array([res["angles"] for res in per_k])  # (K, T, 3)
-        ext, _, err = C.richardson(ks, ang)
-        # the observed order on the whole run: ratio of successive changes in the max norm
-        d1 = np.abs(ang[-2] - ang[-3]).max(axis=0)
-        d2 = np.abs(ang[-1] - ang[-2]).max(axis=0)
         out[name] = {
             **case,
             "angles_at_start": list(C.ANGLES),
@@ -177,16 +191,15 @@ def run_trajectory(
             "steps": [res["steps"] for res in per_k],
             "seconds": [round(res["seconds"], 1) for res in per_k],
             "per_k": {"angles_rad": ang.tolist()},
-            "extrapolated_angles_rad": ext.tolist(),
-            "observed_order": np.log2(d1 / d2).tolist(),
-            "max_error_estimate_rad": np.max(err, axis=0).tolist(),
             "rigid_angles_rad": rigid["angles"].tolist(),
-            "max_flexible_effect_rad": np.abs(ext - rigid["angles"]).max(axis=0).tolist(),
+            **C.trajectory_convergence(ks, ang, rigid["angles"]),
         }
     path, seconds = DATA / "trajectory.json", time.perf_counter() - t0
     if cases and path.exists():  # merge (read now: another process may have written meanwhile)
         old = json.loads(path.read_text(encoding="utf-8"))
-        if tuple(old["k_links"]) == tuple(ks):
+        if tuple(old["k_links"]) == tuple(ks) and not stale_sources(
+            old.get("provenance"), SOURCES["trajectory"]
+        ):
             out = {**{k: v for k, v in old["cases"].items() if k in C.TRAJECTORY_CASES}, **out}
             seconds += old["seconds"]
     _write("trajectory", {**_meta(ks, seconds), "cases": out})
@@ -205,7 +218,9 @@ def main(argv=None):
     ap.add_argument(
         "--cases", help="with modes or trajectory: only these cases (comma-separated), merged"
     )
-    ap.add_argument("--k-trajectory", help="links per boom for trajectories, e.g. 16,32,64")
+    ap.add_argument(
+        "--k-trajectory", help="links per boom for trajectories, e.g. 16,32,64,128 (four at least)"
+    )
     args = ap.parse_args(argv)
     what = set(args.what)
     bad = what - {"all", "modes", "static", "trajectory", "tables"}
@@ -221,7 +236,7 @@ def main(argv=None):
     ks = (8, 16, 32) if args.quick else (16, 32, 64)
     if args.k:
         ks = tuple(int(x) for x in args.k.split(","))
-    kt = (4, 8, 16) if args.quick else (16, 32, 64)
+    kt = (4, 8, 16, 32) if args.quick else (16, 32, 64, 128)
     if args.k_trajectory:
         kt = tuple(int(x) for x in args.k_trajectory.split(","))
     if what & {"all", "modes"}:

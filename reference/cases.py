@@ -98,3 +98,40 @@ def richardson(ks, values, order=2.0):
         p = np.log2(np.abs(d1 / d2))
     ext_prev = v[-2] + d1 / (r - 1)
     return ext, p, np.abs(ext - ext_prev)
+
+
+# Grid Convergence Index safety factor (Roache) for an error estimated from an observed order.
+SAFETY = 1.25
+
+
+def trajectory_convergence(ks, angles, rigid):
+    """The convergence in K of whole runs, each angle apart, in the max norm over the run.
+
+    angles (K, T, 3) at K = ks (doubling, at least four), rigid (T, 3) the rigid satellite's run.
+    The reference is R(K3, K4), the order-2 extrapolation of the two finest runs. Its error is
+    estimated from the extrapolations' own convergence: R(K1, K2), R(K2, K3), R(K3, K4) change by
+    D1 then D2 (max over the run), whose observed order q = log2(D1 / D2) gives the error of the
+    last, SAFETY * D2 / (2^q - 1), with no order assumed (infinite where D does not fall).
+
+    Returns a dict: "extrapolated_angles_rad" (T, 3); "observed_order" of the runs themselves,
+    log2 of the ratio of successive changes, one row per three consecutive K (3 angles each);
+    "extrapolation_order" q (3,); "error_estimate_rad" (3,); "imprint_rad" (3,), each angle's
+    own largest difference between the flexible and the rigid satellite.
+    """
+    if len(ks) < 4:
+        raise ValueError(f"K = {list(ks)}: the trajectories' error estimate needs four K")
+    a = np.asarray(angles, dtype=float)
+    change = np.abs(np.diff(a, axis=0)).max(axis=1)  # (K - 1, 3)
+    orders = np.log2(change[:-1] / change[1:])
+    ext = a[1:] + (a[1:] - a[:-1]) / 3.0  # R(K_j, K_j+1), (K - 1, T, 3)
+    d = np.abs(np.diff(ext, axis=0)).max(axis=1)  # (K - 2, 3)
+    q = np.log2(d[-2] / d[-1])
+    with np.errstate(divide="ignore"):
+        err = np.where(q > 0, SAFETY * d[-1] / (2.0**q - 1.0), np.inf)
+    return {
+        "extrapolated_angles_rad": ext[-1].tolist(),
+        "observed_order": orders.tolist(),
+        "extrapolation_order": q.tolist(),
+        "error_estimate_rad": err.tolist(),
+        "imprint_rad": np.abs(ext[-1] - np.asarray(rigid)).max(axis=0).tolist(),
+    }

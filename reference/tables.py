@@ -64,43 +64,52 @@ def _static_table(doc) -> list[str]:
     return rows
 
 
+ANGLE_NAMES = ("pitch", "yaw", "roll")
+
+
 def _trajectory_table(doc) -> list[str]:
     ks = doc["k_links"]
     case0 = next(iter(doc["cases"].values()))
     s = case0["solver"]
+    spans = ", ".join(f"{a}-{b}-{c}" for a, b, c in zip(ks, ks[1:], ks[2:]))
     rows = [
         "",
         f"2-orbit trajectories of the chain reduced to its booms' lowest "
         f"{case0['modes_per_plane']} cantilever mode{'s' * (case0['modes_per_plane'] > 1)} per "
         "plane (`reference/reduced.py`; "
-        f"{s['name']}, rtol {s['rtol']:g}, atol {s['atol']:g}): pitch, yaw, roll (rad) at the "
-        "end; the observed order and the error estimate are the largest over the run and the "
-        "three angles; the booms' imprint is the largest difference from the rigid satellite:",
+        f"{s['name']}, rtol {s['rtol']:g}, atol {s['atol']:g}), each angle apart: its value (rad) "
+        "at the end of the run at each K and extrapolated (order 2, the two finest); the observed "
+        f"order of the runs (K = {spans}) and of the extrapolations, from the largest changes "
+        "over the run; the extrapolation's error estimate (from that order, "
+        "`reference/cases.py`); the booms' imprint (the largest difference from the rigid "
+        "satellite over the run) and the share of it the estimate is:",
         "",
-        "| case | e | steps per K | "
+        "| case | e | angle | steps per K | "
         + " | ".join(f"K = {k}" for k in ks)
-        + " | extrapolated | observed order | error estimate (rad) | booms' imprint (rad) |",
-        "| --- | --- | --- | " + " | ".join("---" for _ in ks) + " | --- | --- | --- | --- |",
+        + " | extrapolated | observed order | extrapolation order | error estimate (rad) "
+        "| booms' imprint (rad) | estimate / imprint |",
+        "| --- | --- | --- | --- | "
+        + " | ".join("---" for _ in ks)
+        + " | --- | --- | --- | --- | --- | --- |",
     ]
     for name, case in doc["cases"].items():
         a = case["per_k"]["angles_rad"]
         ext = case["extrapolated_angles_rad"][-1]
-
-        def angles(v):
-            return "(" + ", ".join(f"{x:.9f}" for x in v) + ")"
-
-        rows.append(
-            f"| {name} | {case['satellite']['orbit']['eccentricity']} | "
-            f"{', '.join(map(str, case['steps']))} | "
-            + " | ".join(angles(a[j][-1]) for j in range(len(ks)))
-            + f" | {angles(ext)} | {min(case['observed_order']):.2f} to "
-            f"{max(case['observed_order']):.2f} | {max(case['max_error_estimate_rad']):.1e} | "
-            f"{max(case['max_flexible_effect_rad']):.1e} |"
-        )
+        for i, angle in enumerate(ANGLE_NAMES):
+            orders = ", ".join(f"{row[i]:.2f}" for row in case["observed_order"])
+            err, imprint = case["error_estimate_rad"][i], case["imprint_rad"][i]
+            rows.append(
+                f"| {name} | {case['satellite']['orbit']['eccentricity']} | {angle} | "
+                f"{', '.join(map(str, case['steps'])) if i == 0 else ''} | "
+                + " | ".join(f"{a[j][-1][i]:.10f}" for j in range(len(ks)))
+                + f" | {ext[i]:.10f} | {orders} | {case['extrapolation_order'][i]:.2f} | "
+                f"{err:.1e} | {imprint:.2e} | {100 * err / imprint:.2g}% |"
+            )
     return rows
 
 
-def render(data: Path, doc_path: Path) -> None:
+def table_text(data: Path) -> str:
+    """The Markdown of every part's table rendered from the JSON under `data`."""
     rows: list[str] = []
     for name, fn in (
         ("modes", _modes_table),
@@ -112,11 +121,22 @@ def render(data: Path, doc_path: Path) -> None:
             rows += fn(doc)
             rows.append("")
             rows.append(f"({name}: {doc['machine']}; {doc['seconds']:.0f} s in all.)")
-    table = "\n".join(rows).strip()
+    return "\n".join(rows).strip()
+
+
+def quoted_table(text: str) -> str:
+    """The tables a page holds between the markers (what ``render`` last wrote there)."""
+    if BEGIN not in text or END not in text:
+        raise SystemExit(f"no {BEGIN} ... {END} markers")
+    return text.split(BEGIN, 1)[1].split(END, 1)[0].strip()
+
+
+def render(data: Path, doc_path: Path) -> None:
+    """Write the tables of the JSON under `data` between the markers of `doc_path`."""
     text = doc_path.read_text(encoding="utf-8")
     if BEGIN not in text or END not in text:
         raise SystemExit(f"{doc_path}: no {BEGIN} ... {END} markers")
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
-    write_text(doc_path, f"{head}{BEGIN}\n{table}\n{END}{tail}")
+    write_text(doc_path, f"{head}{BEGIN}\n{table_text(data)}\n{END}{tail}")
     print(f"wrote {doc_path}")
