@@ -8,6 +8,7 @@ every save; the tip-deflection time series within 1% of its largest value; the r
 RMS tip deflection within 1%.
 """
 
+import json
 import sys
 from pathlib import Path
 
@@ -17,7 +18,13 @@ import pytest
 import flexsat as fs
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from solver_panel import CASES, case_config  # noqa: E402
+from solver_panel import (  # noqa: E402
+    CASES,
+    REGENERATE,
+    case_config,
+    model_fingerprint,
+    sources_sha256,
+)
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "solver_panel.npz"
 
@@ -33,12 +40,44 @@ def _wrapped(a):
     return np.arctan2(np.sin(a), np.cos(a))
 
 
+def test_reference_panel_was_made_by_these_sources(reference):
+    # The sha256 of the panel's driver and case definitions (tests/solver_panel.py says what the
+    # file depends on and why the rest is checked by the model fingerprint).
+    if "provenance" not in reference:
+        pytest.fail(f"{REFERENCE.name} records no provenance: regenerate with `{REGENERATE}`")
+    recorded = json.loads(str(reference["provenance"]))["sources"]
+    changed = [p for p, h in sources_sha256().items() if recorded.get(p) != h]
+    assert not changed, (
+        f"{REFERENCE.name} was made by other code ({', '.join(changed)} changed): "
+        f"regenerate with `{REGENERATE}`"
+    )
+
+
+def test_reference_panel_is_of_this_model(reference):
+    # flexsat's model as the panel's runs saw it: each case's start, and the vector field and
+    # observables at a perturbation of it. Rounding moves them ~1e-16 relative, a change of the
+    # model (a coefficient, a default, a load's formula) by far more than 1e-10.
+    stale = []
+    for name in CASES:
+        key = f"{name}/model_fingerprint"
+        now = model_fingerprint(name)
+        if key not in reference or not np.allclose(
+            now, reference[key], rtol=1e-10, atol=1e-13 * np.abs(now).max()
+        ):
+            stale.append(name)
+    assert not stale, (
+        f"{REFERENCE.name} is of another model ({', '.join(stale)}): "
+        f"regenerate with `{REGENERATE}`"
+    )
+
+
 def test_reference_is_converged(reference):
     """The cached references agree with a tenfold tighter run far below the bounds tested."""
     for name in CASES:
-        assert reference[f"{name}/angle_error"] < 1e-10, name
+        # measured: 1.1e-14 to 5.3e-13 rad; the bounds tested are 1e-6 rad
+        assert reference[f"{name}/angle_error"] < 2e-12, name
         tips = np.abs(reference[f"{name}/tip_deflection"]).max()
-        assert reference[f"{name}/tip_error"] < 1e-6 * tips, name
+        assert reference[f"{name}/tip_error"] < 1e-6 * tips, name  # measured: 1.8e-7 at most
 
 
 SETTINGS = {

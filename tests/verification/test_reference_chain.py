@@ -11,6 +11,8 @@ from __future__ import annotations
 import ast
 import copy
 import json
+import re
+import sys
 from pathlib import Path
 
 import equinox as eqx
@@ -20,7 +22,13 @@ import pytest
 import flexsat
 from flexsat.config import load_config, parse_config
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "reference"
+ROOT = Path(__file__).resolve().parents[2]
+DATA = ROOT / "tests" / "data" / "reference"
+DOC = ROOT / "docs" / "verification.md"
+sys.path.insert(0, str(ROOT))
+from reference.cases import trajectory_convergence  # noqa: E402
+from reference.provenance import COMMANDS, SOURCES, stale_sources  # noqa: E402
+from reference.tables import quoted_table, table_text  # noqa: E402
 
 # The test's own satellites: flexsat's default configuration with the booms undamped, n = 4 (n = 2
 # for trajectories) and each case's changes. The cache must have been made from these.
@@ -85,6 +93,27 @@ def test_reference_is_independent_of_flexsat():
     assert found <= {"flexsat._interface._files"}, found
 
 
+@pytest.mark.parametrize("part", list(SOURCES))
+def test_cache_was_made_by_these_sources(part):
+    # Each JSON records the sha256 of the sources that made its numbers (reference/provenance.py).
+    changed = stale_sources(_load(part).get("provenance"), SOURCES[part])
+    assert not changed, (
+        f"tests/data/reference/{part}.json was made by other code ({', '.join(changed)} "
+        f"changed): regenerate with `{COMMANDS[part]}`"
+    )
+
+
+def test_cached_trajectory_summaries_are_those_of_its_runs():
+    # What the trajectory cache derives (extrapolation, orders, error estimate, imprint) is what
+    # the code derives from the cached runs: no summary left from another analysis.
+    for name, case in _load("trajectory")["cases"].items():
+        again = trajectory_convergence(
+            _load("trajectory")["k_links"], case["per_k"]["angles_rad"], case["rigid_angles_rad"]
+        )
+        for key, value in again.items():
+            np.testing.assert_array_equal(case[key], value, err_msg=f"{name}: {key}")
+
+
 def test_cache_matches_the_satellites_of_these_tests():
     modes = _load("modes")["cases"]
     assert set(modes) == set(MODE_CASES)
@@ -99,14 +128,14 @@ def test_cache_matches_the_satellites_of_these_tests():
 def test_reference_converges_at_second_order():
     # The chain's discretisation error is O(1/K^2) (midpoint rule on the bending energy, exact
     # rod inertia): the observed order of every compared bending mode lies near 2, and the
-    # estimated error of the extrapolation is under a fifth of the 0.1% the comparison allows.
+    # estimated error of the extrapolation is under 2e-5 relative (measured: 7.1e-6 at most).
     for name, case in _load("modes")["cases"].items():
         order = np.array(case["observed_order"][:8])
         ext = np.array(case["extrapolated_frequencies_rad_s"][:8])
         err = np.array(case["error_estimate_rad_s"][:8])
         bending = ext > 10 * ext[0]  # the attitude modes are converged to round-off already
         assert np.all(np.abs(order[bending] - 2.0) < 0.3), (name, order)
-        assert np.all(err / ext < 2e-4), (name, err / ext)
+        assert np.all(err / ext < 2e-5), (name, err / ext)
 
 
 # Swept booms bow at the relative equilibrium (tip 1.1e-3 L on the default booms at g = 0.3), and
@@ -116,6 +145,19 @@ def test_reference_converges_at_second_order():
 # in the in-plane antisymmetric mode (0.52% on the default satellite). The swept cases separate it
 # from the geometry of the sweep; docs/verification.md.
 AT_BOWED_EQUILIBRIUM = {"swept"}
+
+
+# flexsat's relative error on the lowest eight frequencies, a few times what is measured
+# (docs/verification.md): the n = 4 truncation of the bending modes (1.6e-6 at clamped roots,
+# 2.0e-7 with soft root springs), and the second-order model at a tenth of the default bow.
+FREQUENCY_TOLERANCE = {
+    "default": 5e-6,
+    "root_spring_soft": 6e-7,
+    "root_spring_stiff": 5e-6,
+    "radial": 5e-6,
+    "swept_stiff": 1.5e-3,  # 5.2e-4, linear in the bow (below)
+    "swept_weak_gravity": 5e-6,
+}
 
 
 @pytest.mark.parametrize("name", [n for n in MODE_CASES if n not in AT_BOWED_EQUILIBRIUM])
@@ -128,8 +170,10 @@ def test_frequencies_against_reference(name):
     case = _load("modes")["cases"][name]
     ref = np.array(case["extrapolated_frequencies_rad_s"][:8])
     got = flexsat.modes(cfg.satellite, cfg.orbit, orientation).frequencies_rad_s[:8]
-    # 0.1%: the brief's bar for n = 4 assumed modes; the reference's own error is < 1e-5.
-    np.testing.assert_allclose(got, ref, rtol=1e-3)
+    # flexsat's bound plus the reference's own error estimate, mode by mode (up to 7e-6 relative
+    # on mode 8: there the reference does not resolve flexsat's error).
+    err = np.array(case["error_estimate_rad_s"][:8])
+    assert np.all(np.abs(got - ref) <= FREQUENCY_TOLERANCE[name] * ref + err), (got - ref) / ref
 
 
 def _relative_errors(name):
@@ -146,7 +190,11 @@ def test_swept_booms_error_is_linear_in_the_static_bow():
     # straight booms do; with it, the error of each mode is proportional to the bow: ten times
     # stiffer booms bow ten times less and err ten times less.
     weak = _relative_errors("swept_weak_gravity")
-    assert np.max(np.abs(weak)) < 1e-5, weak
+    case = _load("modes")["cases"]["swept_weak_gravity"]
+    resolved = np.divide(
+        case["error_estimate_rad_s"][:8], case["extrapolated_frequencies_rad_s"][:8]
+    )
+    assert np.all(np.abs(weak) < FREQUENCY_TOLERANCE["swept_weak_gravity"] + resolved), weak
     default, stiff = _relative_errors("swept"), _relative_errors("swept_stiff")
     worst = int(np.argmax(np.abs(default)))
     assert abs(default[worst]) > 1e-3  # the in-plane antisymmetric mode: 5.2e-3
@@ -186,10 +234,24 @@ def test_static_tip_deflection_against_reference(name):
 # converges in K too slowly for its phase over two orbits (13,000 rad) to converge at K <= 64:
 # with it the runs at K = 16, 32, 64 differ by 5e-8 rad throughout and never extrapolate.
 TRAJECTORY_CASES = {"circular": 0.0, "elliptic": 0.05}
-# flexsat's neglected terms are of third order: relative to the booms' imprint on the attitude
-# they are of the order of the deflection over the length (here ~4e-4 at the tips, amplified a
-# few times by the light hub, as in the swept modes above). Bound: 1% of the imprint.
-TRAJECTORY_TOLERANCE = 1e-2
+ANGLES = ("pitch", "yaw", "roll")
+# flexsat's neglected terms are of third order: relative to the booms' imprint on an angle they are
+# of the order of the deflection over the length (here ~4e-4 at the tips). Bound: 0.1% of each
+# angle's own imprint, plus the reference's error estimate; measured, flexsat's difference from
+# the reference is below that estimate on every angle (under 0.05% of the imprint).
+TRAJECTORY_TOLERANCE = 1e-3
+
+
+def test_trajectory_reference_resolves_the_bound():
+    # The reference's error estimate (from the observed order of its extrapolations in K,
+    # reference/cases.py) is below the bound on every angle, so the comparison below can fail;
+    # the runs converge at second order and the extrapolations faster.
+    for name, case in _load("trajectory")["cases"].items():
+        imprint = np.asarray(case["imprint_rad"])
+        err = np.asarray(case["error_estimate_rad"])
+        assert np.all(err < TRAJECTORY_TOLERANCE * imprint), (name, err / imprint)
+        assert np.all(np.abs(np.asarray(case["observed_order"]) - 2.0) < 0.15), name
+        assert np.all(np.asarray(case["extrapolation_order"]) > 3.0), name
 
 
 @pytest.mark.slow  # two orbits at rtol 1e-11, n = 1, after a compile (~30 s a case on 2 cores)
@@ -204,19 +266,70 @@ def test_two_orbit_trajectory_against_reference(name):
         cfg.satellite, cfg.orbit, cfg.initial, ts, rtol=1e-11, atol=1e-13, max_steps=10**6
     )
     obs = flexsat.observables(flexsat.coefficients(cfg.satellite), ys)
-    got = np.stack([np.asarray(obs[k]) for k in ("pitch", "yaw", "roll")], axis=1)
+    got = np.stack([np.asarray(obs[k]) for k in ANGLES], axis=1)
     ref = np.asarray(case["extrapolated_angles_rad"])
-    rigid = np.asarray(case["rigid_angles_rad"])
-    effect = np.abs(ref - rigid).max()  # what the flexible booms change in the attitude
-    assert effect > 1e-6  # the comparison is of something: 2.9e-6 rad on the default satellite
-    # The chain at K links converges to flexsat's run at second order: the difference falls
-    # four-fold per doubling of K (measured 3.97 to 3.99), flexsat sitting where the chain goes.
-    per_k = np.asarray(case["per_k"]["angles_rad"])
-    diffs = [np.abs(got - a).max() for a in per_k]
-    ratios = np.array(diffs[:-1]) / np.array(diffs[1:])
-    assert np.all((ratios > 3.0) & (ratios < 5.0)), diffs
-    # The extrapolation's error is at most 1/7 of the estimate (reference/cases.py), a fraction
-    # of the bound; flexsat against it: measured 0.26% of the imprint (circular), 0.23% (e = 0.05).
-    assert max(case["max_error_estimate_rad"]) / 7.0 < TRAJECTORY_TOLERANCE * effect
-    err = np.abs(got - ref).max()
-    assert err < TRAJECTORY_TOLERANCE * effect, (err, effect)
+    imprint = np.asarray(case["imprint_rad"])  # what the flexible booms change in each angle
+    assert np.all(imprint > 5e-7)  # the comparison is of something
+    # Each angle against its own imprint: flexsat's bound plus the reference's own error.
+    err = np.abs(got - ref).max(axis=0)
+    bound = TRAJECTORY_TOLERANCE * imprint + np.asarray(case["error_estimate_rad"])
+    assert np.all(err < bound), dict(zip(ANGLES, err / imprint))
+
+
+def _table(text: str, header: str) -> list[list[str]]:
+    """The rows (cells stripped) of the Markdown table of `text` whose header line starts with
+    `header`, below its rule."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(header))
+    rows = []
+    for line in lines[start + 2 :]:
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip() for c in line.strip().strip("|").split("|")])
+    return rows
+
+
+def _agrees(printed: str, value: float) -> bool:
+    """`value` rounds to `printed` ("2.9e-06", "1.04%", "0.5") at the precision it is printed."""
+    text = printed.replace("*", "").strip()
+    scale = 100.0 if text.endswith("%") else 1.0
+    text = text.rstrip("%")
+    mantissa, _, exponent = text.lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    ulp = 10.0 ** (int(exponent or 0) - decimals)
+    return abs(scale * value - float(text)) <= 0.5 * ulp * (1 + 1e-9)
+
+
+def test_docs_tables_match_the_cache():
+    # The generated tables are the cache's at their printed precision (rendered again and
+    # compared), and so is every number the hand-written tables take from it.
+    text = DOC.read_text(encoding="utf-8")
+    assert quoted_table(text) == table_text(DATA), (
+        "docs/verification.md's tables are not the cache's: run `python -m reference tables`"
+    )
+    static = {c["satellite"]["booms"]["bending_stiffness"]: c for c in _load("static")["cases"].values()}
+    rows = _table(text, "| EJ (N m^2) | tip deflection / L |")
+    assert len(rows) == len(static)
+    for ej, over_length, _ in rows:
+        assert _agrees(over_length, static[float(ej)]["deflection_over_length"]), (ej, over_length)
+    traj = _load("trajectory")["cases"]
+    rows = _table(text, "| case | angle | booms' imprint (rad) |")
+    assert len(rows) == 3 * len(traj)
+    for name, angle, imprint, estimate, share in rows:
+        i = ANGLES.index(angle)
+        imp, est = traj[name]["imprint_rad"][i], traj[name]["error_estimate_rad"][i]
+        assert _agrees(imprint, imp), (name, angle, imprint)
+        assert _agrees(estimate, est), (name, angle, estimate)
+        assert _agrees(share, est / imp), (name, angle, share)
+    # and the orders the prose quotes
+    found = re.search(
+        r"the runs converge at order (\S+) to (\S+) in 1/K, their order-2 extrapolations at "
+        r"order (\S+) to (\S+)\)",
+        " ".join(text.split()),
+    )
+    assert found, "docs/verification.md no longer quotes the trajectories' orders"
+    runs = np.concatenate([np.ravel(c["observed_order"]) for c in traj.values()])
+    extrapolations = np.concatenate([c["extrapolation_order"] for c in traj.values()])
+    quoted = (runs.min(), runs.max(), extrapolations.min(), extrapolations.max())
+    for printed, value in zip(found.groups(), quoted):
+        assert _agrees(printed, value), (printed, value)
