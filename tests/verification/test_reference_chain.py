@@ -96,7 +96,13 @@ def test_reference_is_independent_of_flexsat():
 @pytest.mark.parametrize("part", list(SOURCES))
 def test_cache_was_made_by_these_sources(part):
     # Each JSON records the sha256 of the sources that made its numbers (reference/provenance.py).
-    changed = stale_sources(_load(part).get("provenance"), SOURCES[part])
+    recorded = _load(part).get("provenance")
+    if recorded is None:
+        pytest.fail(
+            f"tests/data/reference/{part}.json records no provenance: regenerate with "
+            f"`{COMMANDS[part]}`"
+        )
+    changed = stale_sources(recorded, SOURCES[part])
     assert not changed, (
         f"tests/data/reference/{part}.json was made by other code ({', '.join(changed)} "
         f"changed): regenerate with `{COMMANDS[part]}`"
