@@ -53,7 +53,8 @@ def pytest_addoption(parser):
     parser.addoption(
         "--store-durations",
         action="store_true",
-        help="write each test file's seconds (setup, call and teardown) to tests/durations.json",
+        help="write each test file's and each test's seconds (setup, call and teardown) to "
+        "tests/durations.json",
     )
 
 
@@ -72,12 +73,14 @@ def pytest_collection_modifyitems(session, config, items):
 
 
 _measured: dict[str, float] = {}
+_measured_tests: dict[str, float] = {}
 
 
 def pytest_runtest_logreport(report):
     if getattr(report, "duration", None) is not None:
         f = _file_of(report.nodeid)
         _measured[f] = _measured.get(f, 0.0) + report.duration
+        _measured_tests[report.nodeid] = _measured_tests.get(report.nodeid, 0.0) + report.duration
 
 
 def pytest_sessionfinish(session, exitstatus):
@@ -89,7 +92,11 @@ def pytest_sessionfinish(session, exitstatus):
 
     doc = {
         "about": "seconds per test file from a whole run (pytest --store-durations); orders the "
-        "files longest first (tests/conftest.py)",
+        "files longest first (tests/conftest.py); 'tests': each test's seconds (setup, call and "
+        "teardown; a module fixture's cost falls on the file's first test that uses it)",
         "seconds": {k: round(v, 1) for k, v in sorted(_measured.items(), key=lambda kv: -kv[1])},
+        "tests": {
+            k: round(v, 2) for k, v in sorted(_measured_tests.items(), key=lambda kv: -kv[1])
+        },
     }
     write_text(_DURATIONS, json.dumps(doc, indent=1) + "\n")
