@@ -524,3 +524,23 @@ def test_fused_accelerations_equal_forces_then_solve(name, getkey):
         np.testing.assert_allclose(
             np.asarray(schur_complement(coeffs, q)), schur, atol=1e-11 * np.abs(schur).max()
         )
+
+
+@pytest.mark.parametrize("name", ["dumbbell_n1", "swept_n3_damped"])
+def test_solve_accelerations_satisfies_the_equations_of_motion(name, getkey):
+    """``solve_accelerations`` (a block elimination on the 3x3 attitude block) returns the z' for
+    which M(q) z' = f: the mass matrix and the forces (each checked against the second
+    formulation above) times its answer give back the forces, and a dense solve agrees."""
+    sat = make_sat(**CASES[name])
+    coeffs = fs.coefficients(sat)
+    for _ in range(3):
+        w, q, qd, k, torque = _random_state(getkey(), sat.n_coordinates)
+        f_w, f_q, th, g = forces(coeffs, w, q, qd, k, 0.7, torque)
+        wdot, qdd = jax.jit(fs.solve_accelerations)(coeffs, f_w, f_q, th, g)
+        m = np.asarray(mass_matrix(coeffs, q))
+        f = np.concatenate([np.asarray(f_w), np.asarray(f_q)])
+        z = np.concatenate([np.asarray(wdot), np.asarray(qdd)])
+        # Exact to roundoff: the residual is cond(M) ulps of the forces at most.
+        tol = 1e-13 * np.linalg.cond(m)
+        assert rel_err(m @ z, f) < tol
+        assert rel_err(z, np.linalg.solve(m, f)) < tol

@@ -228,3 +228,59 @@ def test_shape_n10_matches_extended_precision(mu):
             np.cosh(la * s) - np.cos(la * s) - sigma * (np.sinh(la * s) - np.sin(la * s))
         )
         assert np.max(np.abs(naive - ref)) > 1e3 * np.max(np.abs(model[a] - ref))
+
+
+def _bisect_roots(n, mu):
+    """The first n roots of the clamped-free-with-tip-mass frequency equation
+    1 + cos l cosh l + mu l (cos l sinh l - sin l cosh l) = 0 (divided by cosh l), found here by a
+    scan for sign changes and bisection in plain Python floats (nothing of flexsat)."""
+    import math
+
+    def f(x):
+        return 1.0 / math.cosh(x) + math.cos(x) + mu * x * (math.cos(x) * math.tanh(x) - math.sin(x))
+
+    roots, x, step = [], 1e-3, 1e-3
+    while len(roots) < n:
+        if f(x) * f(x + step) < 0:
+            lo, hi = x, x + step
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if f(lo) * f(mid) > 0 else (lo, mid)
+            roots.append(0.5 * (lo + hi))
+        x += step
+    return np.array(roots)
+
+
+@pytest.mark.parametrize("mode_shape, tip_mass", [("clamped_free", 5.0), ("clamped_free_tip", 0.6),
+                                                  ("clamped_free_tip", 5.0)])  # fmt: skip
+def test_cantilever_frequencies_are_the_euler_bernoulli_frequencies(mode_shape, tip_mass):
+    """omega_k = lam_k^2 sqrt(EJ / (m1 L^3)) with lam_k the roots of the frequency equation,
+    root-found here (no tip mass: lam_1 = 1.8751...); with a heavy tip mass the first is
+    also close to the spring-mass limit sqrt(k / (m2 + 33/140 m1)), k = 3 EJ / L^3."""
+    from helpers import default_like
+
+    frequencies = jax.jit(fs.cantilever_frequencies, static_argnums=1)
+    sat = default_like(n_modes=3, mode_shape=mode_shape, tip_mass=tip_mass, EJ=4.0, length=12.0)
+    m1, ej, length = 0.3, 4.0, 12.0
+    mu = 0.0 if mode_shape == "clamped_free" else tip_mass / m1
+    lam = _bisect_roots(4, mu)
+    if mu == 0.0:
+        assert abs(lam[0] - 1.8751040687) < 1e-9
+    scale = np.sqrt(ej / (m1 * length**3))
+    # The roots are bisected to ~1e-16 and the model's to ~1e-14 (test_roots_solve_frequency_
+    # equation): the frequencies agree to a few ulps of lam^2.
+    np.testing.assert_allclose(np.asarray(frequencies(sat)), lam[:3] ** 2 * scale,
+                               rtol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(np.asarray(frequencies(sat, 4)), lam**2 * scale,
+                               rtol=1e-12)  # fmt: skip
+    if mu > 10:
+        # Rayleigh's spring-mass model of the first mode: 0.1 % for m2 / m1 = 16.7 (measured
+        # 0.006 %: it is exact as m2 / m1 -> infinity).
+        rayleigh = np.sqrt(3 * ej / length**3 / (tip_mass + 33 / 140 * m1))
+        np.testing.assert_allclose(float(frequencies(sat)[0]), rayleigh, rtol=1e-3)
+
+
+def test_cantilever_frequencies_of_polynomial_shapes_are_none():
+    from helpers import default_like
+
+    assert fs.cantilever_frequencies(default_like(mode_shape="polynomial")) is None
