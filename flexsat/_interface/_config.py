@@ -169,6 +169,12 @@ def parse_config(data: dict) -> Config:
     run_length_s(orbit, duration_s=duration, orbits=orbits, saves=sim["saves"])
     settings = SolverSettings(sim["rtol"], sim["atol"], sim["solver"], sim["max_steps"])
     loads, torque_law = model_tables(raw)
+    if raw.get("design"):
+        # The names `flexsat design` would refuse, refused here too (`flexsat config` checks).
+        from .._studies._design import check_design_names
+
+        d = raw["design"]
+        check_design_names(d.get("objective", "rms_pointing"), d.get("variables", []))
     return Config(
         satellite=satellite,
         orbit=orbit,

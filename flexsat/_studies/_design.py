@@ -118,6 +118,27 @@ class DesignProblem(eqx.Module):
         return out
 
 
+def check_design_names(objective: str, variables) -> list[str]:
+    """The design `variables` (a comma-separated string or a sequence) as a list, after checking
+    them and `objective` against ``DESIGN_VARIABLES`` and ``OBJECTIVES`` (also the ``[design]``
+    table's check, ``parse_config``).
+
+    **Raises:** ``ValueError`` (one line naming the key) for an unknown objective or variable.
+    """
+    if objective not in OBJECTIVES:
+        raise ValueError(
+            f"design.objective = {objective!r}: must be one of {', '.join(OBJECTIVES)}"
+        )
+    if isinstance(variables, str):
+        variables = [s.strip() for s in variables.split(",") if s.strip()]
+    for v in variables:
+        if v not in DESIGN_VARIABLES:
+            raise ValueError(
+                f"design.variables: {v!r} is not a design variable ({', '.join(DESIGN_VARIABLES)})"
+            )
+    return list(variables)
+
+
 def design_problem(
     sat,
     orbit,
@@ -146,17 +167,7 @@ def design_problem(
     require_x64("design_problem")
     model = model_tuple(sat, orbit, ic)
     check_model("design_problem", *model)
-    if objective not in OBJECTIVES:
-        raise ValueError(
-            f"design.objective = {objective!r}: must be one of {', '.join(OBJECTIVES)}"
-        )
-    if isinstance(variables, str):
-        variables = [s.strip() for s in variables.split(",") if s.strip()]
-    for v in variables:
-        if v not in DESIGN_VARIABLES:
-            raise ValueError(
-                f"design.variables: {v!r} is not a design variable ({', '.join(DESIGN_VARIABLES)})"
-            )
+    variables = check_design_names(objective, variables)
     prm = parse_parameters(variables, model)
     for name, v in (
         ("design.mass_budget", mass_budget),
@@ -462,6 +473,7 @@ def evaluate(problem: DesignProblem, x) -> tuple[float, np.ndarray]:
 __all__ = [
     "DESIGN_VARIABLES",
     "OBJECTIVES",
+    "check_design_names",
     "DesignProblem",
     "projected_gradient",
     "DesignResult",

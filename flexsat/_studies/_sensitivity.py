@@ -269,6 +269,24 @@ def _jac(theta, model, params, outputs, orientation, ts, settings, forward):
     return y, jac
 
 
+def parse_outputs(outputs) -> tuple[str, ...]:
+    """The names of `outputs` (a comma-separated string or a sequence), each one of ``OUTPUTS``.
+
+    **Raises:** ``ValueError`` (one line) for none or an unknown one.
+    """
+    if isinstance(outputs, str):
+        outputs = [s.strip() for s in outputs.split(",") if s.strip()]
+    outputs = tuple(outputs)
+    if not outputs:
+        raise ValueError("outputs: give at least one output")
+    for out in outputs:
+        if out not in OUTPUTS:
+            raise ValueError(
+                f"outputs: unknown output {out!r}; known outputs: {', '.join(OUTPUTS)}"
+            )
+    return outputs
+
+
 def sensitivity(
     sat,
     orbit,
@@ -300,16 +318,7 @@ def sensitivity(
     require_x64("sensitivity")
     model = model_tuple(sat, orbit, ic)
     check_model("sensitivity", *model)
-    if isinstance(outputs, str):
-        outputs = [s.strip() for s in outputs.split(",") if s.strip()]
-    outputs = tuple(outputs)
-    if not outputs:
-        raise ValueError("outputs: give at least one output")
-    for out in outputs:
-        if out not in OUTPUTS:
-            raise ValueError(
-                f"outputs: unknown output {out!r}; known outputs: {', '.join(OUTPUTS)}"
-            )
+    outputs = parse_outputs(outputs)
     prm = parse_parameters(params, model)
     theta = get_vector(model, prm)
     n = sat.n_modes
@@ -365,4 +374,11 @@ def sensitivity(
     )
 
 
-__all__ = ["OUTPUTS", "Sensitivity", "natural_frequencies", "rms_pointing", "sensitivity"]
+__all__ = [
+    "OUTPUTS",
+    "Sensitivity",
+    "natural_frequencies",
+    "parse_outputs",
+    "rms_pointing",
+    "sensitivity",
+]
