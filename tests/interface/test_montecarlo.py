@@ -621,3 +621,63 @@ def test_progress_lines_count_samples_and_a_resumed_run_starts_from_its_done_chu
     fs.monte_carlo(_cfg(chunk=7), store, progress=lines.append)
     assert any(f"of {n} samples done before" in line for line in lines), lines
     assert lines[-1].startswith(f"flexsat: monte carlo {n} of {n} samples"), lines
+
+
+def _pointing_error_from_angles(pitch, yaw, roll):
+    """The tilt of body x3 from the local vertical (along-track nominal), from the 2-3-1 angles
+    as docs/model.md defines them: C = R1(roll) R3(yaw) R2(pitch), passive rotations."""
+
+    def r(axis, a):
+        c, s = np.cos(a), np.sin(a)
+        i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic: R_i v = (v_i, c v_j + s v_k, ...)
+        m = np.zeros((a.size, 3, 3))
+        m[:, axis, axis] = 1.0
+        m[:, i, i] = m[:, j, j] = c
+        m[:, i, j], m[:, j, i] = s, -s
+        return m
+
+    dcm = r(0, roll) @ r(2, yaw) @ r(1, pitch)
+    row = dcm[:, 2, :]  # body x3 in orbital axes
+    return np.arctan2(np.hypot(row[:, 0], row[:, 1]), row[:, 2])
+
+
+def test_final_amplitude_and_capture_recomputed_from_each_samples_angles(inprocess, tmp_path):
+    """``final_libration_amplitude`` is the largest pointing error over the last quarter of the
+    run (``final_window`` 0.25) and ``captured`` = success and that amplitude below
+    ``capture_threshold``: both recomputed here with numpy from the pitch, yaw and roll saved by
+    ``simulate`` of each successful sample's own model (its drawn values, read from the store).
+    The threshold is then set between the samples' amplitudes, so that the flag has both values."""
+    _, runs = inprocess
+    ds = runs[7]
+    ok = np.flatnonzero(ds["result"].values == 0)
+    base = tomllib.loads(_toml().split("[montecarlo]")[0])
+    cfg0 = _cfg()
+    amplitudes = {}
+    for i in ok:
+        table = {k: dict(v) for k, v in base.items()}
+        for name in PARAMS:
+            section, key = name.split(".")
+            table.setdefault(section, {})[key] = np.asarray(ds[name].values[i]).tolist()
+        cfg = parse_config(table)
+        run = fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=cfg.orbits,
+                          saves=cfg.saves, settings=cfg.settings)  # fmt: skip
+        t = np.asarray(run.time)
+        err = _pointing_error_from_angles(np.asarray(run.pitch), np.asarray(run.yaw),
+                                          np.asarray(run.roll))  # fmt: skip
+        window = t >= 0.75 * t[-1] * (1 - 1e-12)
+        assert window.sum() == 6  # saves 15..20 of 21
+        amplitudes[i] = err[window].max()
+    amp = np.array([amplitudes[i] for i in ok])
+    # The same solver and tolerances, a chunk of seven against one run: roundoff apart.
+    np.testing.assert_allclose(ds["final_libration_amplitude"].values[ok], amp, rtol=1e-8)
+    assert cfg0.montecarlo.capture_threshold == 0.5
+    np.testing.assert_array_equal(ds["captured"].values[ok], amp < 0.5)
+    # A threshold between the amplitudes: the same chunks, now captured or not.
+    # (Midway between two of them, far from either: no roundoff decides a sample's flag.)
+    threshold = float(np.mean(np.sort(amp)[len(amp) // 2 - 1 : len(amp) // 2 + 1]))
+    text = _toml().replace("series_saves = 6", f"series_saves = 6\ncapture_threshold = {threshold}")
+    again = fs.monte_carlo(parse_config(tomllib.loads(text)), tmp_path / "t.zarr").load()
+    captured = again["captured"].values
+    np.testing.assert_array_equal(captured[ok], amp < threshold)
+    assert captured[ok].any() and not captured[ok].all()
+    assert not captured[ds["result"].values != 0].any()
