@@ -114,12 +114,17 @@ def test_the_cache_is_written_then_reused(tmp_path, tiny):
 
 
 def test_no_cache_writes_nothing_and_quiet_prints_nothing(tmp_path, tiny):
+    """``--no-cache`` alone (FLEXSAT_CACHE unset, a cache folder named: the flag, not the
+    environment, turns it off; ``FLEXSAT_CACHE=0`` is ``cache_dir``'s, checked above): the
+    folder is never created, so no entry is written; ``--quiet`` prints nothing on stderr."""
     cache = tmp_path / "cache"
-    env = _env(FLEXSAT_CACHE_DIR=str(cache), FLEXSAT_CACHE="0", FLEXSAT_PROGRESS="1")
+    env = _env(FLEXSAT_CACHE_DIR=str(cache), FLEXSAT_PROGRESS="1")
     proc = _flexsat(
-        "--quiet", "simulate", tiny, "--out", "r.nc", "--no-plot", env=env, cwd=tmp_path
+        "--quiet", "--no-cache", "simulate", tiny, "--out", "r.nc", "--no-plot", env=env,
+        cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
     assert "results      r.nc" in proc.stdout
     assert not cache.exists()
+
