@@ -16,6 +16,7 @@ from .._physics._dynamics import vector_field
 from ._diffrax_private import WrapTerm, resumable
 from ._problem import _out_of_range_event, _problem
 from ._settings import SolverSettings
+from ._stop_points import reached as at_stop_point, register
 
 
 # ``simulate`` integrates in segments of at most this many steps, each a call of one compiled
@@ -25,6 +26,11 @@ from ._settings import SolverSettings
 # tens of milliseconds); the program has no host callback, so the persistent compilation cache
 # can keep it.
 SEGMENT_STEPS = 1000
+
+STARTING = register("simulate.starting", "simulate: before its integration is compiled and started")
+SEGMENT_DONE = register(
+    "simulate.segment_done", "simulate: a segment of the integration done and more to come"
+)
 
 
 def _controller(settings: SolverSettings):
@@ -105,6 +111,7 @@ def _segment_sizes(budget: int, fixed: bool):
 def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host):
     """``_solve``'s `(ys, result, counts)` for ``simulate``, one segment at a time, `host`
     (``HostMonitor``) called between segments."""
+    at_stop_point(STARTING)
     duration = float(ts[-1])
     fixed = bool(settings.fixed_steps)
     budget = settings.fixed_steps + 1 if fixed else settings.max_steps
@@ -144,6 +151,7 @@ def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host
         host.check(t_reached / duration, int(counts[0]))
         if result != diffrax.RESULTS.max_steps_reached:
             break
+        at_stop_point(SEGMENT_DONE)
     return ys, result, counts
 
 

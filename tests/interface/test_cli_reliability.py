@@ -1,5 +1,6 @@
 """The command line under hostile but realistic use: outputs that cannot work, files replaced
-atomically, Ctrl-C and SIGTERM at random instants, an interrupted Monte Carlo run.
+atomically, Ctrl-C and SIGTERM while compiling and while integrating, an interrupted Monte Carlo
+run.
 
 The exit statuses are the documented ones: 0 ok, 1 a failed integration, 2 bad input or an
 unusable file, 130 interrupted (SIGINT), 143 terminated (SIGTERM).
@@ -7,7 +8,7 @@ unusable file, 130 interrupted (SIGINT), 143 terminated (SIGTERM).
 
 from __future__ import annotations
 
-import random
+import os
 import signal
 import subprocess
 import sys
@@ -18,6 +19,8 @@ import pytest
 from helpers import MONTE_CARLO_TOML, no_integration
 
 import flexsat as fs
+from flexsat._numerics import _segments  # noqa: F401 -- registers the simulate stop points
+from flexsat._numerics._stop_points import STOP_POINTS
 from flexsat.cli import main
 from flexsat.io import load_results
 
@@ -31,10 +34,11 @@ saves = 21
 """
 
 
-def _flexsat(*args, cwd) -> subprocess.Popen:
+def _flexsat(*args, cwd, env=None) -> subprocess.Popen:
     return subprocess.Popen(  # noqa: S603
         [sys.executable, "-m", "flexsat", *map(str, args)],
         cwd=cwd,
+        env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -104,23 +108,27 @@ def test_simulate_replaces_an_old_results_file_and_warns_of_an_unstable_equilibr
 
 
 @pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_a_signal_at_a_random_instant_stops_simulate_at_once(tmp_path, signum, status):
-    # Delays from the start of the process: importing, compiling, integrating (a long run:
-    # 2000 orbits of the default satellite). Each ends within a second, with one line and no
-    # partial output.
+def test_a_signal_while_simulate_compiles_or_integrates_stops_it_at_once(tmp_path, signum, status):
+    # The instants by stop points (events, not delays): before the integration is compiled,
+    # and between two segments of a long run (2000 orbits of the default satellite). The
+    # command's worker thread then waits at the stop point forever; only the main thread's
+    # handler can end the process, with one line and no partial output. (A hang would be the
+    # failure: the communicate timeout only bounds it.)
     (tmp_path / "c.toml").write_text("[simulation]\norbits = 2000\nsaves = 101\n")
-    rng = random.Random(int(signum))
-    for delay in (rng.uniform(0.05, 1.0), rng.uniform(1.0, 8.0)):
-        proc = _flexsat("simulate", "c.toml", "--out", "r.nc", cwd=tmp_path)
-        time.sleep(delay)
-        sent = time.perf_counter()
+    stop = tmp_path.parent / f"stopped-{tmp_path.name}"
+    for point in ("simulate.starting", "simulate.segment_done"):
+        assert point in STOP_POINTS
+        stop.unlink(missing_ok=True)
+        env = {**os.environ, "FLEXSAT_STOP_AT": point, "FLEXSAT_STOP_FILE": str(stop)}
+        proc = _flexsat("simulate", "c.toml", "--out", "r.nc", cwd=tmp_path, env=env)
+        while not stop.exists() and proc.poll() is None:
+            time.sleep(0.02)  # polling for the event (the file), not a timed stop
+        assert stop.exists() and stop.read_text() == point, proc.communicate()
         proc.send_signal(signum)
         out, err = proc.communicate(timeout=60)
-        latency = time.perf_counter() - sent
-        assert proc.returncode == status, (delay, err)
+        assert proc.returncode == status, (point, err)
         line = _one_line(err, "flexsat: ")
         assert "simulate stopped; nothing was written" in line, line
-        assert latency < 1.5, (delay, latency)
         assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"]
 
 

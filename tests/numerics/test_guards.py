@@ -148,7 +148,7 @@ def test_the_rigid_conditions_agree_with_the_modes_over_hub_inertias():
 
 _INTERRUPTED = textwrap.dedent(
     """
-    import signal, time
+    import os, signal, threading
     # Python's own Ctrl-C handler, as in any shell or notebook: a child inherits an ignored
     # SIGINT from its parent (a test runner may ignore it), and Python then installs none.
     signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -156,34 +156,40 @@ _INTERRUPTED = textwrap.dedent(
     jax.config.update("jax_enable_x64", True)
     import flexsat as fs
     from flexsat import config
+    from flexsat._numerics import _monitor
     cfg = config.load_config(None)
     fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=1, saves=11)  # compiles
-    print("ready", flush=True)
-    start = time.perf_counter()
+    segments = {"done": 0}
+    check = _monitor.HostMonitor.check
+
+    def counting(self, progress, steps):
+        # The host's call after each segment: at the second, another thread sends Ctrl-C as
+        # the next segment starts in XLA (where Python's handlers cannot run).
+        segments["done"] += 1
+        if segments["done"] == 2:
+            threading.Thread(target=os.kill, args=(os.getpid(), signal.SIGINT)).start()
+        return check(self, progress, steps)
+
+    _monitor.HostMonitor.check = counting
     try:
         fs.simulate(cfg.satellite, cfg.orbit, cfg.initial, orbits=1000, saves=11)
-        print("finished", time.perf_counter() - start, flush=True)
+        print("finished", segments["done"], flush=True)
     except KeyboardInterrupt:
-        print("interrupted", time.perf_counter() - start, flush=True)
+        print("interrupted", segments["done"], flush=True)
     """
 )
 
 
-def test_ctrl_c_inside_the_integration_stops_it_within_a_second():
-    # 1000 orbits take ~15 s; Ctrl-C after 1-2 s must end simulate at once with
-    # KeyboardInterrupt (Python's handlers do not run while XLA integrates: the host monitor).
-    proc = subprocess.Popen(  # noqa: S603
-        [sys.executable, "-c", _INTERRUPTED], stdout=subprocess.PIPE, text=True
+def test_ctrl_c_inside_the_integration_stops_it_within_a_segment():
+    # 1000 orbits are hundreds of segments; a Ctrl-C sent at the end of the second must end
+    # simulate with KeyboardInterrupt after at most the one segment running when it landed
+    # (the host monitor between segments lets Python's handler run). Counted, not timed.
+    proc = subprocess.run(  # noqa: S603
+        [sys.executable, "-c", _INTERRUPTED], capture_output=True, text=True, timeout=600
     )
-    assert proc.stdout.readline().strip() == "ready"
-    time.sleep(1.5)
-    sent = time.perf_counter()
-    proc.send_signal(signal.SIGINT)
-    line = proc.stdout.readline().split()
-    latency = time.perf_counter() - sent
-    proc.wait(timeout=60)
-    assert line[0] == "interrupted", line
-    assert latency < 1.0, latency
+    word, done = proc.stdout.split()
+    assert word == "interrupted", proc.stdout + proc.stderr
+    assert 2 <= int(done) <= 3, done
 
 
 def test_a_nearly_parabolic_orbit_is_stopped_early_not_at_max_steps():
