@@ -435,14 +435,36 @@ outer_steps = 2
 """
 
 
+def _png_size(path) -> tuple[int, int]:
+    """(width, height) of a PNG file, from its signature and IHDR chunk."""
+    import struct
+
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR", head
+    return struct.unpack(">II", head[16:24])
+
+
 @pytest.mark.slow  # ~55 s on two cores (design value-and-grad, constraints, simulate compile)
-def test_design_cli_success(tmp_path, capsys):
+def test_design_cli_success(tmp_path, capsys, monkeypatch):
     """``flexsat design`` on a one-variable table: exit 0; the JSON's objectives are the RMS
     pointing of ``simulate`` at the initial and optimal tip mass (recomputed from pitch, yaw,
-    roll); the objective fell; the optimum meets the mass budget computed from the masses."""
+    roll); the objective fell; the optimum meets the mass budget computed from the masses. Its
+    default figures (no --plot given) are written, whole PNGs of a figure's size."""
+    monkeypatch.chdir(tmp_path)
     path, out = tmp_path / "d.toml", tmp_path / "d.json"
     path.write_text(DESIGN_CLI_TOML)
-    assert main(["design", str(path), "--out", str(out), "--no-plot"]) == 0
+    assert main(["design", str(path), "--out", str(out)]) == 0
+    import matplotlib.image
+
+    for name in ("flexsat_design.png", "flexsat_design_libration.png"):
+        width, height = _png_size(tmp_path / name)
+        assert width >= 400 and height >= 300, (name, width, height)
+        # The whole image decodes, at the size its header says.
+        assert matplotlib.image.imread(tmp_path / name).shape[:2] == (height, width), name
+        assert (tmp_path / name).stat().st_size > 10_000, name
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "d.json", "d.toml", "flexsat_design.png", "flexsat_design_libration.png"
+    ]
     res = json.loads(out.read_text())
     cfg = load_config(path)
     m_opt = res["variables"]["tip_mass"]["optimum"]
@@ -463,4 +485,6 @@ def test_design_cli_success(tmp_path, capsys):
     np.testing.assert_allclose(res["objective_initial"], rms(m0), rtol=1e-6)
     np.testing.assert_allclose(res["objective_optimum"], rms(m_opt), rtol=1e-6)
     assert res["objective_optimum"] < res["objective_initial"]
-    assert "objective (rms_pointing)" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "objective (rms_pointing)" in printed
+    assert "plots        flexsat_design.png, flexsat_design_libration.png" in printed

@@ -681,3 +681,41 @@ def test_final_amplitude_and_capture_recomputed_from_each_samples_angles(inproce
     np.testing.assert_array_equal(captured[ok], amp < threshold)
     assert captured[ok].any() and not captured[ok].all()
     assert not captured[ds["result"].values != 0].any()
+
+
+def test_cli_samples_chunk_size_and_workers_reach_the_store(inprocess, tmp_path, monkeypatch,
+                                                            capsys):  # fmt: skip
+    """``--samples 12 --chunk-size 7 --workers 2`` over a configuration of 3000 samples in chunks
+    of 64: the store holds 12 samples in Zarr chunks of 7 (two chunks), computed on a local
+    cluster of two worker processes (``monte_carlo(workers=2)``), with the values of the
+    in-process run of that study."""
+    import contextlib
+
+    from flexsat._interface._montecarlo import _run
+
+    seen = []
+    real = _run.dask_client
+
+    @contextlib.contextmanager
+    def spy(scheduler=None, workers=None):
+        with real(scheduler, workers) as client:
+            seen.append((workers, len(client.scheduler_info()["workers"])))
+            yield client
+
+    monkeypatch.setattr(_run, "dask_client", spy)
+    path, store = tmp_path / "mc.toml", tmp_path / "s.zarr"
+    path.write_text(_toml(samples=3000, chunk=64))
+    argv = ["--quiet", "montecarlo", str(path), "--out", str(store), "--no-progress",
+            "--samples", "12", "--chunk-size", "7", "--workers", "2"]  # fmt: skip
+    assert main(argv) == 0
+    assert seen == [(2, 2)]
+    ds = fs.open_monte_carlo(store)
+    assert ds.sizes["sample"] == N and ds.attrs["samples"] == N
+    assert ds.attrs["n_chunks"] == 2 and ds.attrs["chunks_done"] == 2
+    zarr = pytest.importorskip("zarr")
+    group = zarr.open_group(str(store), mode="r")
+    assert group["max_pointing_error"].chunks == (7,)
+    assert group["pointing_error"].chunks[0] == 7
+    ref = inprocess[1][7]
+    _bitwise(ds, ref, PARAMS + ("result", "captured", "failure"))
+    _same(ds, ref, SUMMARY_FLOATS)

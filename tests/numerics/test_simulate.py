@@ -177,9 +177,13 @@ def _loss(params):
 BASE = {"log_decrement": 0.2, "EJ": 2.0, "tip_mass": 2.0, "eccentricity": 0.05, "pitch": 0.1}
 
 
+def _base():
+    return {k: jnp.asarray(v) for k, v in BASE.items()}
+
+
 @functools.cache
 def _grad_and_loss():
-    base = {k: jnp.asarray(v) for k, v in BASE.items()}
+    base = _base()
     grad = jax.jit(jax.grad(_loss))(base)
     return {k: float(v) for k, v in grad.items()}, jax.jit(_loss)
 
@@ -189,12 +193,11 @@ def _grad_and_loss():
 def test_trajectory_gradient_vs_finite_difference(name):
     grad, loss = _grad_and_loss()
     # Relative step 1e-4 (eccentricity: absolute 1e-5): truncation ~ h^2 ~ 1e-8..1e-6, noise at
-    # rtol 1e-12 divided by h ~ 1e-8, both well under the 1e-5 asked for. The damping's effect on
+    # rtol 1e-12 divided by h ~ 1e-8, both well under the tolerances below. The damping's effect on
     # pitch is ~1e-6 of the loss, so its difference needs a large step to rise above the solver
     # noise: a fourth-order five-point stencil with h = 5% (truncation ~ h^4 ~ 1e-5 relative at
     # most; the loss is smooth on the scale of the decrement itself). Even so the solver noise
-    # (~1e-14 of the loss at rtol 1e-12, over h) limits that difference to ~1e-4 relative, which
-    # is the tolerance for this one parameter.
+    # (~1e-14 of the loss at rtol 1e-12, over h) limits that difference to ~1e-5 relative.
     h = {"eccentricity": 1e-5, "log_decrement": 0.05 * BASE[name]}.get(name, 1e-4 * BASE[name])
 
     def at(v):
@@ -207,8 +210,13 @@ def test_trajectory_gradient_vs_finite_difference(name):
         fd = (-at(x0 + 2 * h) + 8 * at(x0 + h) - 8 * at(x0 - h) + at(x0 - 2 * h)) / (12 * h)
     else:
         fd = (at(x0 + h) - at(x0 - h)) / (2 * h)
-    assert abs(fd) > 0  # the loss depends on every parameter
-    tol = 1e-4 if name == "log_decrement" else 1e-5
+    # The loss depends on every parameter, well above the solver's noise (~1e-14 of the loss):
+    # |d ln L / d ln p| measured 1.1e-6 (log_decrement, the weakest), 4.9e-4 (EJ), 0.044
+    # (tip_mass), 0.15 (eccentricity), 2.1 (pitch).
+    assert abs(x0 * fd) > 5e-7 * float(loss(_base()))
+    # A few times the measured |grad - fd| / |fd|: 1.2e-5 (log_decrement), 1.5e-6 (EJ), 5e-8
+    # (tip_mass), 1.4e-7 (eccentricity), 1.3e-8 (pitch).
+    tol = {"log_decrement": 5e-5, "EJ": 1e-5}.get(name, 1e-6)
     assert abs(grad[name] - fd) < tol * abs(fd)
 
 
