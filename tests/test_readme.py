@@ -132,7 +132,11 @@ def test_readme_tour_runs_as_printed(tmp_path, monkeypatch, capsys):
 @pytest.mark.slow
 def test_readme_python_runs(capsys):
     """The README's Python block runs; its gradient is finite and matches a central difference
-    of the same function (a few percent: exprk4 at its default tolerance)."""
+    of the same function. At exprk4's default tolerance the loss, through its adaptive steps,
+    is smooth only to ~1e-3 of its derivative over the steps a difference takes: |grad - fd| /
+    |fd| measured 8.5e-5 at h = 1e-3, 1.0e-3 at h = 2e-3, 1.7e-3 at h = 5e-4 and 1.9e-3 to
+    2.3e-3 with a five-point stencil at h = 5e-3 and 1e-2; the tolerance is a few times the
+    largest."""
     (code,) = blocks(README.read_text(), "python")
     namespace: dict = {}
     exec(compile(code, "README.md", "exec"), namespace)
@@ -143,7 +147,7 @@ def test_readme_python_runs(capsys):
     f = namespace["mean_square_pitch"]
     h = 1e-3
     fd = (float(f(5.0 + h)) - float(f(5.0 - h))) / (2 * h)
-    np.testing.assert_allclose(grad, fd, rtol=0.02)
+    np.testing.assert_allclose(grad, fd, rtol=5e-3)
 
 
 _LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
