@@ -19,7 +19,7 @@ import pytest
 from helpers import MONTE_CARLO_TOML, no_integration
 
 import flexsat as fs
-from flexsat._numerics import _segments  # noqa: F401 -- registers the simulate stop points
+from flexsat._numerics._segments import SEGMENT_DONE, STARTING
 from flexsat._numerics._stop_points import STOP_POINTS
 from flexsat.cli import main
 from flexsat.io import load_results
@@ -116,7 +116,7 @@ def test_a_signal_while_simulate_compiles_or_integrates_stops_it_at_once(tmp_pat
     # failure: the communicate timeout only bounds it.)
     (tmp_path / "c.toml").write_text("[simulation]\norbits = 2000\nsaves = 101\n")
     stop = tmp_path.parent / f"stopped-{tmp_path.name}"
-    for point in ("simulate.starting", "simulate.segment_done"):
+    for point in (STARTING, SEGMENT_DONE):  # simulate.starting, simulate.segment_done
         assert point in STOP_POINTS
         stop.unlink(missing_ok=True)
         env = {**os.environ, "FLEXSAT_STOP_AT": point, "FLEXSAT_STOP_FILE": str(stop)}
