@@ -17,6 +17,7 @@ from .._physics._dynamics import vector_field
 from ._diffrax_private import WrapTerm, resumable
 from ._problem import _out_of_range_event, _problem
 from ._settings import SolverSettings
+from ._stop_points import reached as at_stop_point, register
 
 
 # ``simulate`` integrates in segments of at most this many steps, each a call of one compiled
@@ -34,6 +35,11 @@ SEGMENT_STEPS = 1000
 # its start with a window at least twice the saves it passed (a power of two times this; a
 # new program), kept for the run's later segments.
 SAVE_WINDOW = 16384
+
+STARTING = register("simulate.starting", "simulate: before its integration is compiled and started")
+SEGMENT_DONE = register(
+    "simulate.segment_done", "simulate: a segment of the integration done and more to come"
+)
 
 
 def _controller(settings: SolverSettings):
@@ -143,6 +149,7 @@ def _save_window(ts, done: int, window: int):
 def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host):
     """``_solve``'s `(ys, result, counts)` for ``simulate``, one segment at a time, `host`
     (``HostMonitor``) called between segments."""
+    at_stop_point(STARTING)
     duration = float(ts[-1])
     fixed = bool(settings.fixed_steps)
     budget = settings.fixed_steps + 1 if fixed else settings.max_steps
@@ -191,6 +198,7 @@ def _integrate_in_segments(sat, orbit, ic, ts, settings, torque_law, loads, host
         host.check(t_reached / duration, int(counts[0]))
         if result != diffrax.RESULTS.max_steps_reached:
             break
+        at_stop_point(SEGMENT_DONE)
     _return_freed_memory()
     return ys, result, counts
 
