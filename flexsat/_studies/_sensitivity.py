@@ -41,6 +41,8 @@ from .._numerics._parameters import (
     unit_of,
 )
 from .._numerics._settings import SolverSettings, resolve_settings
+from .._numerics._stop_points import reached as at_stop_point
+from .._numerics._stop_points import register
 from .._numerics._simulate import solve
 from .._physics._attitude import quat_conjugate, quat_multiply
 from .._physics._checks import require_x64
@@ -51,6 +53,10 @@ from .._physics._orbit import circular_orbit
 from .._numerics._progress import reporter
 
 OUTPUTS = ("frequencies", "tip_deflection", "rms_pointing")
+
+STARTING = register(
+    "sensitivity.starting", "sensitivity: checked, before its derivatives are compiled"
+)
 
 
 def smooth_state_matrix(sat, orbit, orientation: str = "along_track"):
@@ -320,6 +326,7 @@ def sensitivity(
     check_model("sensitivity", *model)
     outputs = parse_outputs(outputs)
     prm = parse_parameters(params, model)
+    at_stop_point(STARTING)
     theta = get_vector(model, prm)
     n = sat.n_modes
     out_labels, out_names = [], []

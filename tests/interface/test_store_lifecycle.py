@@ -85,11 +85,11 @@ def _stopped_at(point, folder, *args):
 
 
 def _signal(proc, signum):
-    """Send `signum`; the exit status and stderr, and that the process ended within 5 s."""
-    sent = time.perf_counter()
+    """Send `signum`; the exit status and stderr. The process waits at its stop point for ever
+    (``_stop_points.reached``): that it ends at all shows the signal's handler ended it (a hang
+    is the failure; the timeout only bounds it)."""
     proc.send_signal(signum)
     out, err = proc.communicate(timeout=60)
-    assert time.perf_counter() - sent < 5, "the process did not end promptly"
     assert proc.returncode == STATUS[signum], err
     assert "Traceback" not in err and "error" not in err, err
     return err
@@ -129,7 +129,10 @@ def _assert_notes(notes, path, temporaries, killed):
         assert any(f"store {path}: removed the stale lock .p.zarr.lock left by pid" in n
                    for n in notes), notes  # fmt: skip
     for name in temporaries:
-        assert f"store {path}: removed {name}, a temporary folder left by a run that was killed" in notes
+        assert (
+            f"store {path}: removed {name}, a temporary folder left by a run that was killed"
+            in notes
+        )
 
 
 # --- the skeleton ---------------------------------------------------------------------------

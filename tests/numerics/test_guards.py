@@ -7,6 +7,7 @@ linearised modes for stability, a stopwatch and the step counter for the budget 
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -205,15 +206,26 @@ def test_a_nearly_parabolic_orbit_is_stopped_early_not_at_max_steps():
 
 def test_ctrl_c_stops_the_other_long_commands_too(tmp_path):
     # fit, design, sensitivity and stability run in the same worker thread as simulate; one of
-    # them, interrupted while it compiles and differentiates, ends the same way.
+    # them, interrupted before it compiles and differentiates (the stop point, an event: its
+    # worker then waits there forever, so only the main thread's handler can end it), ends the
+    # same way.
+    from flexsat._numerics._stop_points import STOP_POINTS
+    from flexsat._studies._sensitivity import STARTING
+
+    assert STARTING in STOP_POINTS
+    stop = tmp_path / "stopped"
+    env = {**os.environ, "FLEXSAT_STOP_AT": STARTING, "FLEXSAT_STOP_FILE": str(stop)}
     proc = subprocess.Popen(  # noqa: S603
         [sys.executable, "-m", "flexsat", "sensitivity", "--no-plot"],
         cwd=tmp_path,
+        env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(4.0)
+    while not stop.exists() and proc.poll() is None:
+        time.sleep(0.02)  # polling for the event (the file), not a timed stop
+    assert stop.exists() and stop.read_text() == STARTING, proc.communicate()
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
