@@ -115,9 +115,10 @@ import json, sys
 from flexsat.cli import main
 for argv in json.loads(sys.argv[1]):
     try:
-        main(argv)
-    except SystemExit:
-        pass
+        status = main(argv)
+    except SystemExit as stop:
+        status = stop.code
+    print(f"exit {status}")
     assert "jax" not in sys.modules, argv
     assert "equinox" not in sys.modules, argv
 print("no jax", file=sys.stderr)
@@ -127,7 +128,8 @@ print("no jax", file=sys.stderr)
 def run_without_jax(argvs, env):
     """Run ``flexsat.cli.main`` on each of `argvs` in one new process, checking after each that
     neither JAX nor equinox was imported. **Returns:** the ``CompletedProcess`` (stdout and
-    stderr captured; stderr ends with ``no jax`` when every check held)."""
+    stderr captured; stdout has a line ``exit STATUS`` after each command's own output, and
+    stderr ends with ``no jax`` when every check held)."""
     import json
     import subprocess
     import sys

@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import os
-import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -30,10 +28,10 @@ from .._numerics._settings import SolverSettings, run_length_s
 from .._physics._initial import InitialConditions, initial_state
 from .._physics._orbit import Orbit
 from .._physics._satellite import Booms, Hub, Satellite
+from ._config_file import read_toml
 from ._schema import (
     DEFAULT_TOML,
     DESIGN_TOML_EXAMPLE,
-    MAX_NESTING,
     check_integers,
     check_nesting,
     merge,
@@ -217,54 +215,8 @@ def load_config(path: str | Path | None = None) -> Config:
     """
     if path is None:
         return parse_config(tomllib.loads(DEFAULT_TOML))
-    path = Path(path)
-    text = _read_regular_file(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"{path}: invalid TOML: {err}") from None
-    except RecursionError:
-        # tomllib parses nested arrays and inline tables recursively: ~500 levels (1 KB of
-        # brackets) exhaust Python's stack, far beyond MAX_NESTING (_schema.check_nesting).
-        raise ValueError(
-            f"{path}: arrays or tables nested too deeply (more than {MAX_NESTING} levels)"
-        ) from None
+    data = read_toml(path)
     return parse_config(data)
-
-
-_FILE_KINDS = (
-    (stat.S_ISFIFO, "a named pipe, FIFO"),
-    (stat.S_ISCHR, "a character device"),
-    (stat.S_ISBLK, "a block device"),
-    (stat.S_ISSOCK, "a socket"),
-)
-
-
-def _read_regular_file(path: Path) -> str:
-    """The UTF-8 text of the regular file `path`, judged by ``os.stat`` before opening it (a
-    named pipe would block the open until a writer came) and again by ``fstat`` once open,
-    without blocking (the path may have been replaced in between)."""
-    try:
-        mode = os.stat(path).st_mode
-    except FileNotFoundError:
-        raise FileNotFoundError(f"config file not found: {path}") from None
-    if stat.S_ISDIR(mode):
-        raise IsADirectoryError(f"{path}: is a directory, not a TOML file")
-    _refuse_irregular(path, mode)
-    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    with os.fdopen(fd, "rb") as fh:
-        _refuse_irregular(path, os.fstat(fh.fileno()).st_mode)
-        data = fh.read()
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ValueError(f"{path}: not a UTF-8 text file: {err}") from None
-
-
-def _refuse_irregular(path: Path, mode: int) -> None:
-    if not stat.S_ISREG(mode):
-        what = next((name for test, name in _FILE_KINDS if test(mode)), "a special file")
-        raise ValueError(f"{path}: not a regular file ({what}); give a TOML file")
 
 
 def _floats(x) -> float | list[float]:

@@ -16,72 +16,17 @@ from typing import Any
 
 from ._default_toml import DEFAULT_TOML as DEFAULT_TOML
 from ._default_toml import DESIGN_TOML_EXAMPLE as DESIGN_TOML_EXAMPLE
+from ._config_file import CORE_SCHEMA, check_names
+from ._config_file import MAX_NESTING as MAX_NESTING
+from ._config_file import check_nesting as check_nesting
 from .._physics import _aero, _control, _thermal
 from .._physics._checks import toml_key
 from .._physics._dynamics import SumTorque
 from .._numerics._settings import TOML_INTEGERS, check_int
 from .._studies._sampling import is_number
 
-# Kind of each key: "number", "vector" (list of numbers), "number_or_vector", "int", "str",
-# "str_list" (list of strings), "bounds" (table of [lower, upper]), "bool", "matrix" (list of
-# rows of numbers).
-_SCHEMA: dict[str, dict[str, str]] = {
-    "hub": {"mass": "number", "inertia": "vector"},
-    "booms": {
-        "length": "number",
-        "mass": "number",
-        "tip_mass": "number",
-        "bending_stiffness": "number",
-        "mount_angle": "number",
-        "root_offset": "vector",
-        "modes": "int",
-        "log_decrement": "number_or_vector",
-        "mode_shape": "str",
-        "root_stiffness": "number_or_vector",
-        "root_damping": "number_or_vector",
-    },
-    "orbit": {
-        "mu": "number",
-        "semi_major_axis": "number",
-        "eccentricity": "number",
-        "true_anomaly": "number",
-        "inclination": "number",
-        "raan": "number",
-        "arg_perigee": "number",
-        "epoch": "str",
-    },
-    "attitude": {
-        "orientation": "str",
-        "angles": "vector",
-        "rates": "vector",
-        "modal_q": "vector",
-        "modal_qdot": "vector",
-    },
-    "simulation": {
-        "orbits": "number",
-        "duration": "number",
-        "saves": "int",
-        "rtol": "number",
-        "atol": "number",
-        "solver": "str",
-        "max_steps": "int",
-    },
-    # Optional (``flexsat design``); absent from the defaults and from ``raw`` unless given.
-    "design": {
-        "variables": "str_list",
-        "objective": "str",
-        "orbits": "number",
-        "saves": "int",
-        "mass_budget": "number",
-        "min_frequency_ratio": "number",
-        "bounds": "bounds",
-        "optimizer": "str",
-        "inner_steps": "int",
-        "outer_steps": "int",
-        "rtol": "number",
-        "atol": "number",
-    },
-}
+# Kind of each key (``_config_file.CORE_SCHEMA``, and the model tables registered below).
+_SCHEMA: dict[str, dict[str, str]] = {table: dict(keys) for table, keys in CORE_SCHEMA.items()}
 
 # Tables that may be absent (then they are absent from ``raw`` too): [design] and the optional
 # model tables below.
@@ -245,49 +190,12 @@ def check_integers(data, name: str = "config") -> None:
 
 _INT64 = -(2**63)
 
-# A valid configuration's values go at most 5 levels deep (montecarlo.dispersions.booms.inertia =
-# {mean = [...]} unquoted); 32 leaves room and stays far below Python's recursion limit (1000),
-# which the recursive checks below and tomllib itself would otherwise meet.
-MAX_NESTING = 32
-
-
-def check_nesting(data) -> None:
-    """Refuse tables and arrays nested more than ``MAX_NESTING`` deep (walked without
-    recursion, so any depth is measured).
-
-    **Raises:** ``ValueError`` saying so.
-    """
-    stack = [(data, 0)]
-    while stack:
-        value, depth = stack.pop()
-        if isinstance(value, (dict, list)):
-            if depth >= MAX_NESTING:
-                raise ValueError(
-                    f"config: arrays or tables nested too deeply (more than {MAX_NESTING} levels)"
-                )
-            items = value.values() if isinstance(value, dict) else value
-            stack.extend((v, depth + 1) for v in items)
-
-
 def merge(data: dict) -> dict[str, dict[str, Any]]:
     """Defaults overlaid with ``data``, after checking table and key names and TOML types."""
     if not isinstance(data, dict):
         got = type(data).__name__
         raise ValueError(f"config: expected a table of tables, got {got}")  # noqa: TRY004
-    for table, body in data.items():
-        if table not in _SCHEMA:
-            raise ValueError(
-                f"config: unknown table [{toml_key(table)}]; allowed tables: {', '.join(_SCHEMA)}"
-            )
-        if not isinstance(body, dict):
-            msg = f"config: {table} must be a table [{table}], got {body!r}"
-            raise ValueError(msg)  # noqa: TRY004
-        for key in body:
-            if key not in _SCHEMA[table]:
-                raise ValueError(
-                    f"{table}.{toml_key(key)}: unknown key; allowed keys in [{table}]: "
-                    f"{', '.join(_SCHEMA[table])}"
-                )
+    check_names(data, _SCHEMA)
     merged: dict[str, dict[str, Any]] = {}
     for table, kinds in _SCHEMA.items():
         if table in _OPTIONAL_TABLES and table not in data:

@@ -18,11 +18,12 @@ it on itself (a global switch that changes every other array of the process); it
 from __future__ import annotations
 
 import contextvars
-import re
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from ._toml_names import toml_key as toml_key
 
 
 def as_float_array(x):
@@ -91,27 +92,6 @@ def check_shape(name: str, value, shapes: tuple, rule: str) -> None:
     the shape is one of `shapes` (shapes are known also under ``jit`` and ``vmap``)."""
     if np.shape(value) not in shapes:
         raise ValueError(f"{name} {rule}, got shape {np.shape(value)}")
-
-
-_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
-
-
-def toml_key(key) -> str:
-    """A key as TOML writes it, for messages: bare (``length``) or a quoted basic string with
-    escapes (``"a\\nb"``), so a message naming a user's key stays on one line."""
-    key = str(key)
-    if _BARE_KEY.fullmatch(key):
-        return key
-    escaped = {'"': '\\"', "\\": "\\\\", "\n": "\\n", "\t": "\\t", "\r": "\\r"}
-    out = []
-    for c in key:
-        if c in escaped:
-            out.append(escaped[c])
-        elif c.isprintable():
-            out.append(c)
-        else:
-            out.append(f"\\u{ord(c):04X}" if ord(c) < 0x10000 else f"\\U{ord(c):08X}")
-    return '"' + "".join(out) + '"'
 
 
 def check_range(name, value, *, gt=None, ge=None, lt=None, le=None, finite=True):

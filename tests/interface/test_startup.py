@@ -31,6 +31,7 @@ orbits = 0.02
 saves = 5
 """
 
+
 def _env(**extra) -> dict:
     env = {k: v for k, v in os.environ.items() if not k.startswith(("FLEXSAT_", "EQX_"))}
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
@@ -56,6 +57,41 @@ def test_help_version_and_config_do_not_import_jax():
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr.strip().endswith("no jax")
     assert "[simulation]" in proc.stdout and "flexsat 0" in proc.stdout
+
+
+def test_config_file_errors_are_one_line_before_jax_is_imported(tmp_path):
+    """A missing file, a folder, invalid TOML, arrays nested too deep and a mistyped key of a
+    core table are each one line and exit status 2 before JAX is imported (a fraction of a
+    second, not the seconds of its import); the full check of ``load_config`` finds the same."""
+    from flexsat._interface._messages import error_line
+    from flexsat.config import load_config
+
+    texts = {
+        "bad.toml": "[simulation\n",
+        "typo.toml": "[booms]\nmodes = 1\n\n[simulation]\norbitz = 3\n",
+        "deep.toml": "x = " + "[" * 40 + "]" * 40 + "\n",
+    }
+    for name, text in texts.items():
+        (tmp_path / name).write_text(text)
+    paths = [tmp_path / "missing.toml", tmp_path, *(tmp_path / name for name in texts)]
+    commands = ["simulate", "modes", "linearize", "design", "montecarlo"]
+    argvs = [
+        [cmd, str(p)] + (["--out", "s.zarr"] if cmd == "montecarlo" else [])
+        for cmd, p in zip(commands, paths, strict=True)
+    ]
+    proc = run_without_jax(argvs, _env())
+    assert proc.stderr.strip().endswith("no jax"), proc.stderr
+    assert proc.stdout.split() == ["exit", "2"] * len(argvs)
+    expected = []
+    for p in paths:
+        with pytest.raises((ValueError, OSError)) as err:
+            load_config(p)
+        expected.append(error_line(err.value))
+    lines = proc.stderr.strip().splitlines()[:-1]
+    assert lines == expected
+    assert lines[0] == f"flexsat: error: config file not found: {paths[0]}"
+    assert lines[3].startswith("flexsat: error: simulation.orbitz: unknown key; allowed keys")
+    assert "nested too deeply (more than 32 levels)" in lines[4]
 
 
 def test_the_cache_folder_is_per_version_and_can_be_turned_off(tmp_path):
@@ -120,11 +156,17 @@ def test_no_cache_writes_nothing_and_quiet_prints_nothing(tmp_path, tiny):
     cache = tmp_path / "cache"
     env = _env(FLEXSAT_CACHE_DIR=str(cache), FLEXSAT_PROGRESS="1")
     proc = _flexsat(
-        "--quiet", "--no-cache", "simulate", tiny, "--out", "r.nc", "--no-plot", env=env,
+        "--quiet",
+        "--no-cache",
+        "simulate",
+        tiny,
+        "--out",
+        "r.nc",
+        "--no-plot",
+        env=env,
         cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
     assert "results      r.nc" in proc.stdout
     assert not cache.exists()
-

@@ -93,6 +93,16 @@ def _setup_jax(args) -> None:
 def _run_command(args) -> int:
     if not _needs_jax(args):
         return _COMMANDS[args.command](args)
+    config = getattr(args, "config", None)
+    if config is not None:
+        # A missing file, invalid TOML or a mistyped key, reported before JAX is imported.
+        from .._config_file import precheck
+
+        try:
+            precheck(config)
+        except (ValueError, OSError) as err:
+            print(error_line(err), file=sys.stderr)
+            return EXIT_USAGE
     _setup_jax(args)
     from ..._numerics._simulate import IntegrationError
 
