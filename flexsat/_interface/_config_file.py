@@ -13,7 +13,7 @@ import stat
 import tomllib
 from pathlib import Path
 
-from .._physics._toml_names import toml_key
+from .._physics._toml_names import MODEL_TABLES, toml_key
 
 # Kind of each key: "number", "vector" (list of numbers), "number_or_vector", "int", "str",
 # "str_list" (list of strings), "bounds" (table of [lower, upper]), "bool", "matrix" (list of
@@ -185,7 +185,8 @@ def check_names(data: dict, schema: dict[str, dict[str, str]], known_only: bool 
 def precheck(path: str | Path) -> None:
     """What can be judged of the configuration file `path` before JAX is imported: that it is
     a regular UTF-8 file of valid TOML, nested at most ``MAX_NESTING`` deep, whose tables of
-    the core schema (``CORE_SCHEMA``) have only their own keys. The command line calls it
+    the core schema (``CORE_SCHEMA``) and model tables (``MODEL_TABLES``) have only their own
+    keys. The command line calls it
     first, so that such an error takes a fraction of a second, not the import of JAX; the full
     check (``flexsat.config.load_config``) finds every error it finds, and the others.
 
@@ -195,7 +196,7 @@ def precheck(path: str | Path) -> None:
     check_nesting(data)
     if "montecarlo" in data:  # checked on its own, before the other tables (its own schema)
         return
-    check_names(data, CORE_SCHEMA, known_only=True)
+    check_names(data, {**CORE_SCHEMA, **MODEL_TABLES}, known_only=True)
 
 
 __all__ = [

@@ -50,6 +50,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._toml_names import AERO_TABLE
 from ._checks import as_float_array, check_range, concrete
 from ._coefficients import SHAPE_NODES
 from ._dynamics import AbstractLoad, State
@@ -74,19 +75,7 @@ DEFAULTS = {
     "earth_rate": EARTH_ROTATION_RATE,  # rad/s
 }
 
-TABLE = {
-    "reference_density": "number",
-    "reference_altitude": "number",
-    "scale_height": "number",
-    "density_table": "matrix",
-    "drag_coefficient": "number",
-    "hub_size": "vector",
-    "hub_offset": "vector",
-    "boom_diameter": "number",
-    "tip_diameter": "number",
-    "corotating": "bool",
-    "earth_rate": "number",
-}
+TABLE = AERO_TABLE  # the [aero] table's keys and their kinds (``_toml_names``)
 
 AERO_TOML_EXAMPLE = """\
 [aero]                          # optional: aerodynamic torque and boom drag (off unless given)

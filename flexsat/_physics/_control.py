@@ -60,6 +60,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._toml_names import CONTROL_TABLE
 from ._attitude import dcm_from_quat
 from ._checks import as_float_array, check_range
 from ._dynamics import (
@@ -269,18 +270,7 @@ def check_linearisable(law, command: str, target: str) -> None:
         )
 
 
-TABLE = {
-    "rate_gain": "number_or_vector",
-    "rate_sensor": "str",
-    "wheel_momentum": "number",
-    "bdot_gain": "number",
-    "max_dipole": "number",
-    "dipole_moment": "number",
-    "dipole_tilt": "number",
-    "dipole_longitude": "number",
-    "earth_rate": "number",
-    "greenwich_angle": "number",
-}
+TABLE = CONTROL_TABLE  # the [control] table's keys and their kinds (``_toml_names``)
 
 CONTROL_TOML_EXAMPLE = """\
 [control]                       # optional: guidance/damping torques M^C (all off unless given)

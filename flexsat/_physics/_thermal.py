@@ -54,6 +54,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._toml_names import THERMAL_TABLE
 from ._checks import as_float_array, check_range, concrete
 from ._dynamics import AbstractLoad, State
 from ._satellite import Satellite
@@ -82,23 +83,7 @@ DEFAULTS = {
     "specific_heat": 420.0,  # c (J/kg/K), BeCu, for the default time constant
 }
 
-TABLE = {
-    "sun_model": "str",
-    "sun_direction": "vector",
-    "day_of_year": "number",
-    "shadow_width": "number",
-    "absorptivity": "number",
-    "emissivity": "number",
-    "solar_flux": "number",
-    "expansion_coefficient": "number",
-    "conductivity": "number",
-    "wall_thickness": "number",
-    "tube_radius": "number",
-    "mean_temperature": "number",
-    "time_constant": "number",
-    "density": "number",
-    "specific_heat": "number",
-}
+TABLE = THERMAL_TABLE  # the [thermal] table's keys and their kinds (``_toml_names``)
 
 THERMAL_TOML_EXAMPLE = """\
 [thermal]                       # optional: solar thermal bending of the booms (off unless given)

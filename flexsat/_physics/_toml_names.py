@@ -1,5 +1,7 @@
-"""Keys as TOML writes them, for one-line messages naming a user's field (standard library
-only: the command line names a bad key before it imports JAX)."""
+"""TOML names, in the standard library only (the command line names a bad key before it
+imports JAX): keys as TOML writes them for one-line messages, and the keys of the model
+tables ``[aero]``, ``[thermal]`` and ``[control]`` with their kinds (the models' modules
+build from them)."""
 
 from __future__ import annotations
 
@@ -26,4 +28,54 @@ def toml_key(key) -> str:
     return '"' + "".join(out) + '"'
 
 
-__all__ = ["toml_key"]
+AERO_TABLE = {
+    "reference_density": "number",
+    "reference_altitude": "number",
+    "scale_height": "number",
+    "density_table": "matrix",
+    "drag_coefficient": "number",
+    "hub_size": "vector",
+    "hub_offset": "vector",
+    "boom_diameter": "number",
+    "tip_diameter": "number",
+    "corotating": "bool",
+    "earth_rate": "number",
+}
+
+
+THERMAL_TABLE = {
+    "sun_model": "str",
+    "sun_direction": "vector",
+    "day_of_year": "number",
+    "shadow_width": "number",
+    "absorptivity": "number",
+    "emissivity": "number",
+    "solar_flux": "number",
+    "expansion_coefficient": "number",
+    "conductivity": "number",
+    "wall_thickness": "number",
+    "tube_radius": "number",
+    "mean_temperature": "number",
+    "time_constant": "number",
+    "density": "number",
+    "specific_heat": "number",
+}
+
+
+CONTROL_TABLE = {
+    "rate_gain": "number_or_vector",
+    "rate_sensor": "str",
+    "wheel_momentum": "number",
+    "bdot_gain": "number",
+    "max_dipole": "number",
+    "dipole_moment": "number",
+    "dipole_tilt": "number",
+    "dipole_longitude": "number",
+    "earth_rate": "number",
+    "greenwich_angle": "number",
+}
+
+# Each optional model table's keys, by table name.
+MODEL_TABLES = {"aero": AERO_TABLE, "thermal": THERMAL_TABLE, "control": CONTROL_TABLE}
+
+__all__ = ["AERO_TABLE", "CONTROL_TABLE", "MODEL_TABLES", "THERMAL_TABLE", "toml_key"]

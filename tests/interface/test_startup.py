@@ -61,7 +61,7 @@ def test_help_version_and_config_do_not_import_jax():
 
 def test_config_file_errors_are_one_line_before_jax_is_imported(tmp_path):
     """A missing file, a folder, invalid TOML, arrays nested too deep and a mistyped key of a
-    core table are each one line and exit status 2 before JAX is imported (a fraction of a
+    core table or a model table are each one line and exit status 2 before JAX is imported (a fraction of a
     second, not the seconds of its import); the full check of ``load_config`` finds the same."""
     from flexsat._interface._messages import error_line
     from flexsat.config import load_config
@@ -70,11 +70,12 @@ def test_config_file_errors_are_one_line_before_jax_is_imported(tmp_path):
         "bad.toml": "[simulation\n",
         "typo.toml": "[booms]\nmodes = 1\n\n[simulation]\norbitz = 3\n",
         "deep.toml": "x = " + "[" * 40 + "]" * 40 + "\n",
+        "aero.toml": "[aero]\ndrag_coeficient = 2.2\n",
     }
     for name, text in texts.items():
         (tmp_path / name).write_text(text)
     paths = [tmp_path / "missing.toml", tmp_path, *(tmp_path / name for name in texts)]
-    commands = ["simulate", "modes", "linearize", "design", "montecarlo"]
+    commands = ["simulate", "modes", "linearize", "design", "montecarlo", "sensitivity"]
     argvs = [
         [cmd, str(p)] + (["--out", "s.zarr"] if cmd == "montecarlo" else [])
         for cmd, p in zip(commands, paths, strict=True)
@@ -92,6 +93,7 @@ def test_config_file_errors_are_one_line_before_jax_is_imported(tmp_path):
     assert lines[0] == f"flexsat: error: config file not found: {paths[0]}"
     assert lines[3].startswith("flexsat: error: simulation.orbitz: unknown key; allowed keys")
     assert "nested too deeply (more than 32 levels)" in lines[4]
+    assert lines[5].startswith("flexsat: error: aero.drag_coeficient: unknown key; allowed keys")
 
 
 def test_the_cache_folder_is_per_version_and_can_be_turned_off(tmp_path):
