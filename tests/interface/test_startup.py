@@ -126,6 +126,18 @@ def tiny(tmp_path_factory):
     return path
 
 
+def test_the_verbose_cache_line_says_off_however_the_cache_was_turned_off(monkeypatch, capsys):
+    from flexsat._interface._cli._output import _print_cache_counts
+
+    for env, flag in (("1", True), ("0", False), ("off", False)):
+        monkeypatch.setenv("FLEXSAT_CACHE", env)
+        _print_cache_counts(flag)
+        assert capsys.readouterr().err.rstrip().endswith("compiled and saved (off)"), env
+    monkeypatch.setenv("FLEXSAT_CACHE", "1")
+    _print_cache_counts(False)
+    assert capsys.readouterr().err.rstrip().endswith("compiled and saved")
+
+
 def test_the_cache_is_written_then_reused(tmp_path, tiny):
     cache = tmp_path / "cache"
     env = _env(FLEXSAT_CACHE_DIR=str(cache), FLEXSAT_PROGRESS="1")

@@ -51,11 +51,13 @@ def _note_loads(cfg, what: str) -> None:
 
 
 def _print_cache_counts(no_cache: bool) -> None:
-    """The ``--verbose`` line on stderr: programs loaded from and saved to the compilation cache."""
-    from .._cache import COUNTS
+    """The ``--verbose`` line on stderr: programs loaded from and saved to the compilation cache
+    (``(off)`` when ``--no-cache`` or ``FLEXSAT_CACHE=0`` turned it off)."""
+    from .._cache import COUNTS, cache_dir
 
+    off = no_cache or cache_dir() is None
     print(
         f"flexsat: compilation cache: {COUNTS['hits']} programs loaded, "
-        f"{COUNTS['misses']} compiled and saved" + ("" if not no_cache else " (off)"),
+        f"{COUNTS['misses']} compiled and saved" + (" (off)" if off else ""),
         file=sys.stderr,
     )
