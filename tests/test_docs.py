@@ -19,7 +19,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tools")]
 import docs_hooks  # noqa: E402
 
 
-@pytest.mark.slow
+@pytest.mark.verify
 @pytest.mark.skipif(
     importlib.util.find_spec("mkdocs") is None,
     reason="mkdocs is not installed (the docs extra: pip install -e '.[docs]')",

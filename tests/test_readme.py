@@ -105,7 +105,7 @@ def test_the_tour_starts_in_the_setup_environment():
     assert not [line for line in later if "bin/activate" in line]
 
 
-@pytest.mark.slow
+@pytest.mark.verify
 def test_readme_tour_runs_as_printed(tmp_path, monkeypatch, capsys):
     """The tour, as printed (about a minute on two cores): every command exits 0 and writes what
     it says; the fit recovers the 5 kg tip mass the run was made with from the 6 kg guess (this is
@@ -129,7 +129,7 @@ def test_readme_tour_runs_as_printed(tmp_path, monkeypatch, capsys):
     assert fit["final_loss"] < 1e-6 * fit["initial_loss"]
 
 
-@pytest.mark.slow
+@pytest.mark.verify
 def test_readme_python_runs(capsys):
     """The README's Python block runs; its gradient is finite and matches a central difference
     of the same function. At exprk4's default tolerance the loss, through its adaptive steps,

@@ -444,7 +444,7 @@ def _png_size(path) -> tuple[int, int]:
     return struct.unpack(">II", head[16:24])
 
 
-@pytest.mark.slow  # ~55 s on two cores (design value-and-grad, constraints, simulate compile)
+@pytest.mark.verify  # ~55 s on two cores (design value-and-grad, constraints, simulate compile)
 def test_design_cli_success(tmp_path, capsys, monkeypatch):
     """``flexsat design`` on a one-variable table: exit 0; the JSON's objectives are the RMS
     pointing of ``simulate`` at the initial and optimal tip mass (recomputed from pitch, yaw,

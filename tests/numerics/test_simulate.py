@@ -36,7 +36,7 @@ def _ic(n=1, pitch=0.1, orientation="along_track", q_amp=0.02):
     )
 
 
-@pytest.mark.slow
+@pytest.mark.verify
 def test_jacobi_integral_conserved_five_orbits():
     traj = fs.simulate(
         _sat(), fs.Orbit(), _ic(), orbits=5.0, saves=201, rtol=1e-12, atol=1e-14, solver="dopri8"
@@ -52,7 +52,7 @@ def test_jacobi_integral_conserved_five_orbits():
     assert np.max(np.abs(traj.pitch)) > 0.05  # the run did librate
 
 
-@pytest.mark.slow
+@pytest.mark.verify
 def test_jacobi_integral_at_the_default_settings():
     """Undamped booms, the default satellite and attitude, default solver settings (the
     exponential integrator at rtol 1e-8): the Jacobi integral drifts less than 1e-8 of itself
@@ -188,7 +188,7 @@ def _grad_and_loss():
     return {k: float(v) for k, v in grad.items()}, jax.jit(_loss)
 
 
-@pytest.mark.slow
+@pytest.mark.verify
 @pytest.mark.parametrize("name", list(BASE))
 def test_trajectory_gradient_vs_finite_difference(name):
     grad, loss = _grad_and_loss()

@@ -110,7 +110,7 @@ def test_constraint_gradients_match_central_differences():
     assert np.all(jc > 0)
 
 
-@pytest.mark.slow
+@pytest.mark.verify
 def test_design_reaches_grid_optimum_within_budget(problem):
     grid = np.arange(1.0, 8.01, 0.5)
     vals = [fs.evaluate_design(problem, [m]) for m in grid]
@@ -182,7 +182,7 @@ def test_design_convergence_figure_has_labels():
     assert "length >= 5" in ax_f.get_title()
 
 
-@pytest.mark.slow  # ~40 s on two cores: the fixture's augmented Lagrangian compiles
+@pytest.mark.verify  # ~40 s on two cores: the fixture's augmented Lagrangian compiles
 def test_design_on_a_bound_says_so(problem):
     """More tip mass lowers the libration here, so with tip_mass <= 5.05 kg (the mass budget
     allows 5.2) the optimum is that bound: the result names it, and it is stationary only on

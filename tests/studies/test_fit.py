@@ -61,7 +61,7 @@ def test_misfit_gradient_matches_central_differences(short_data, orbit):
         assert abs(fd) > 1e-3  # the data do depend on the parameter
 
 
-@pytest.mark.slow
+@pytest.mark.verify
 def test_fit_recovers_decrement_and_stiffness():
     # Truth: decrement 0.03, EJ 5 N m^2; 1 % noise on pitch; start 2x wrong for both.
     rng = np.random.default_rng(0)

@@ -167,7 +167,7 @@ FREQUENCY_TOLERANCE = {
 
 
 @pytest.mark.parametrize("name", [n for n in MODE_CASES if n not in AT_BOWED_EQUILIBRIUM])
-@pytest.mark.slow  # compiles flexsat.modes for three model structures (default, root springs,
+@pytest.mark.verify  # compiles flexsat.modes for three model structures (default, root springs,
 # radial), ~30 s each on 2 cores; the rest of each case takes under a second
 @pytest.mark.filterwarnings("ignore:modes. the relative equilibrium is unstable")  # radial
 def test_frequencies_against_reference(name):
@@ -190,7 +190,7 @@ def _relative_errors(name):
     return (got - ref) / ref
 
 
-@pytest.mark.slow  # three modes calls of one model structure (~30 s to compile on 2 cores)
+@pytest.mark.verify  # three modes calls of one model structure (~30 s to compile on 2 cores)
 def test_swept_booms_error_is_linear_in_the_static_bow():
     # Without the bow (gravity 1e4 times weaker) the swept geometry agrees as closely as the
     # straight booms do; with it, the error of each mode is proportional to the bow: ten times
@@ -213,7 +213,7 @@ def test_swept_booms_error_is_linear_in_the_static_bow():
 _equilibrium = eqx.filter_jit(flexsat.equilibrium)
 
 
-@pytest.mark.slow  # compiles flexsat's equilibrium solve (~20 s on 2 cores), then ~0.1 s a case
+@pytest.mark.verify  # compiles flexsat's equilibrium solve (~20 s on 2 cores), then ~0.1 s a case
 @pytest.mark.parametrize("name", list(STATIC_CASES))
 def test_static_tip_deflection_against_reference(name):
     # Soft swept booms bowed by the gravity-gradient and centrifugal load to 1%, 3%, 6% of L.
@@ -260,7 +260,7 @@ def test_trajectory_reference_resolves_the_bound():
         assert np.all(np.asarray(case["extrapolation_order"]) > 3.0), name
 
 
-@pytest.mark.slow  # two orbits at rtol 1e-11, n = 1, after a compile (~30 s a case on 2 cores)
+@pytest.mark.verify  # two orbits at rtol 1e-11, n = 1, after a compile (~30 s a case on 2 cores)
 @pytest.mark.parametrize("name", list(TRAJECTORY_CASES))
 def test_two_orbit_trajectory_against_reference(name):
     case = _load("trajectory")["cases"][name]
