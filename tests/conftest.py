@@ -2,14 +2,50 @@ import gc
 import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
-# The command line keeps compiled programs in ~/.cache/flexsat by default; the tests do not
-# (tests/interface/test_startup.py turns it on in a folder of its own).
-os.environ.setdefault("FLEXSAT_CACHE", "0")
+# The command line keeps compiled programs in ~/.cache/flexsat by default. The suite keeps them
+# in a folder of its own for the session, shared by both workers, the command lines they start
+# and the notebooks' kernels, and removed at the end: a program compiled by one test file or
+# process is loaded by the others (tests/interface/test_startup.py checks the cache itself, in
+# folders of its own). FLEXSAT_CACHE=0 in the environment runs the suite without it.
+_SESSION_CACHE = None
+if "FLEXSAT_CACHE" not in os.environ:
+    import tempfile
+
+    _SESSION_CACHE = tempfile.mkdtemp(prefix="flexsat-test-cache-")
+    os.environ["FLEXSAT_CACHE"] = "1"
+    os.environ["FLEXSAT_CACHE_DIR"] = _SESSION_CACHE
 
 import jax
 import pytest
 
 jax.config.update("jax_enable_x64", True)
+
+_CACHE_COUNTS = {"hits": 0, "misses": 0}
+if os.environ["FLEXSAT_CACHE"].strip().lower() not in ("0", "false", "no", "off"):
+    from flexsat._interface import _cache
+
+    # This process's programs too (those without host callbacks: JAX keeps no others).
+    _cache.enable(_cache.cache_dir())
+
+    def _count(event: str, **kwargs) -> None:
+        if event == _cache.HITS_EVENT:
+            _CACHE_COUNTS["hits"] += 1
+        elif event == _cache.MISSES_EVENT:
+            _CACHE_COUNTS["misses"] += 1
+
+    jax.monitoring.register_event_listener(_count)
+
+
+@pytest.fixture(autouse=True)
+def _keep_eqx_on_error():
+    """A command line run in this process with the cache on sets ``EQX_ON_ERROR=nan`` for
+    itself (``_cli._process._setup_jax``); the processes later tests start must not inherit it."""
+    before = os.environ.get("EQX_ON_ERROR")
+    yield
+    if before is None:
+        os.environ.pop("EQX_ON_ERROR", None)
+    else:
+        os.environ["EQX_ON_ERROR"] = before
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -100,3 +136,19 @@ def pytest_sessionfinish(session, exitstatus):
         },
     }
     write_text(_DURATIONS, json.dumps(doc, indent=1) + "\n")
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    if _SESSION_CACHE is not None and not hasattr(config, "workerinput"):
+        entries = sum(len(files) for _, _, files in os.walk(_SESSION_CACHE))
+        terminalreporter.write_line(
+            f"compilation cache of the session: {entries} programs kept in {_SESSION_CACHE} "
+            f"(this process: {_CACHE_COUNTS['hits']} loaded, {_CACHE_COUNTS['misses']} compiled)"
+        )
+
+
+def pytest_unconfigure(config):
+    if _SESSION_CACHE is not None and not hasattr(config, "workerinput"):
+        import shutil
+
+        shutil.rmtree(_SESSION_CACHE, ignore_errors=True)

@@ -94,6 +94,19 @@ def test_setup_commands_and_ci():
     assert "'.[test,docs]'" in ci
 
 
+def test_the_quick_tier_is_the_full_command_with_its_filter():
+    """The README's quick command is the suite's (the set-up's last command) with only the
+    filter that leaves the full tier's ``verify`` tests out, and that marker is registered."""
+    full = _setup_blocks()[1].strip().split(" && ")[-1]
+    (quick,) = re.findall(r"`(\.venv/bin/python -m pytest[^`]*)`", README.read_text())
+    assert quick == full + ' -m "not verify"', quick
+    import tomllib
+
+    pytest_ini = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]
+    markers = pytest_ini["ini_options"]["markers"]
+    assert [m for m in markers if m.startswith("verify:")], markers
+
+
 def test_the_tour_starts_in_the_setup_environment():
     """Pasted into a new shell after the set-up command, the tour finds ``flexsat``: its first
     line activates the virtual environment that command creates, and no other line does."""

@@ -83,6 +83,7 @@ def short_run(tmp_path_factory, short_config):
     return proc, out / "r.nc", out / "r.png"
 
 
+@pytest.mark.verify
 def test_simulate_subprocess(short_run):
     proc, nc, png = short_run
     assert proc.returncode == 0, proc.stderr

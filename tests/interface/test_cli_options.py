@@ -41,6 +41,7 @@ def record(tmp_path_factory):
     return root, data
 
 
+@pytest.mark.verify
 def test_fit_options_reach_the_fit(record, capsys):
     """Every option shows in the JSON: two stages (--stages) of exactly 3 Adam iterations
     (--max-steps) each; Adam's steps of 0.01 in log tip mass (--learning-rate) bound how far the
@@ -85,6 +86,7 @@ def test_fit_options_reach_the_fit(record, capsys):
     assert "NOT converged" in capsys.readouterr().out
 
 
+@pytest.mark.verify
 def test_stability_tol_decides_which_points_are_stable(tmp_path, capsys):
     """``--tol`` moves the line between stable and unstable: at the default 1e-6 the rigid
     satellite is unstable where k1 < 0; with --tol just above the smallest growth rate found

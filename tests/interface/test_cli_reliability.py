@@ -92,6 +92,7 @@ def test_other_commands_check_their_outputs_too(tmp_path, capsys):
     assert config.read_text() == SHORT
 
 
+@pytest.mark.verify
 def test_simulate_replaces_an_old_results_file_and_warns_of_an_unstable_equilibrium(tmp_path):
     # The radial orientation of the default satellite is unstable (``flexsat modes`` says so).
     (tmp_path / "c.toml").write_text(SHORT + '\n[attitude]\norientation = "radial"\n')
@@ -107,6 +108,7 @@ def test_simulate_replaces_an_old_results_file_and_warns_of_an_unstable_equilibr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml", "old.nc"]
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_while_simulate_compiles_or_integrates_stops_it_at_once(tmp_path, signum, status):
     # The instants by stop points (events, not delays): before the integration is compiled,
@@ -132,6 +134,7 @@ def test_a_signal_while_simulate_compiles_or_integrates_stops_it_at_once(tmp_pat
         assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"]
 
 
+@pytest.mark.verify
 def test_an_interrupted_monte_carlo_run_keeps_its_chunks_and_says_how_to_resume(tmp_path):
     (tmp_path / "mc.toml").write_text(MONTE_CARLO_TOML.format(samples=3000, chunk=7))
     proc = _flexsat("montecarlo", "mc.toml", "--out", "p.zarr", cwd=tmp_path)

@@ -21,6 +21,9 @@ import pytest
 from helpers import MONTE_CARLO_TOML
 
 pytest.importorskip("distributed")
+# Two-process clusters stopped and killed: the full tier only (the quick tier runs a study on a
+# cluster of threads, tests/interface/test_montecarlo.py).
+pytestmark = pytest.mark.verify
 import psutil  # noqa: E402 -- a dependency of distributed
 
 import flexsat as fs  # noqa: E402

@@ -96,6 +96,7 @@ def _complete(kind: str, path: Path) -> bool:
     return imread(path).ndim == 3
 
 
+@pytest.mark.verify
 def test_kill_9_at_random_instants_never_leaves_a_partial_file(tmp_path):
     rng = random.Random(12)
     for trial, kind in enumerate(["nc", "json", "png"] * 2):

@@ -53,6 +53,7 @@ def _run(tmp_path, saves):
     )
 
 
+@pytest.mark.verify
 def test_a_results_file_that_does_not_fit_is_one_line_and_the_old_file_is_kept(
     tmp_path, small_disk
 ):
@@ -78,6 +79,7 @@ def test_a_results_file_that_does_not_fit_is_one_line_and_the_old_file_is_kept(
     assert [p.name for p in small_disk.iterdir()] == ["r.nc"]  # no temporary left
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize("small_disk", ["64k"], indirect=True)
 def test_a_figure_that_does_not_fit_after_the_results_says_what_was_written(
     tmp_path, small_disk, capsys

@@ -154,14 +154,32 @@ def test_reproducible_in_any_chunking_in_process(inprocess):
         _same(runs[chunk], ref, SUMMARY_FLOATS + SERIES)
 
 
+def test_reproducible_on_a_cluster_of_threads(inprocess, tmp_path):
+    """A study through Dask's client and scheduler, on two worker threads of this process (the
+    compiled chunk is this process's): the very same bits as in process."""
+    distributed = pytest.importorskip("distributed")
+    _, runs = inprocess
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+        ) as c,
+        distributed.Client(c) as client,
+    ):
+        ds = fs.monte_carlo(_cfg(chunk=7), tmp_path / "t7.zarr", client=client).load()
+    assert ds.attrs["complete"] == 1
+    _bitwise(ds, runs[7], PARAMS + EXACT + SUMMARY_FLOATS + SERIES)
+
+
+@pytest.mark.verify
 def test_reproducible_on_a_two_worker_cluster(inprocess, cluster, tmp_path):
+    """The same chunk program compiled in two other processes: the very same bits. One chunk
+    shape shows it (two chunks of 7 over 12 samples, the second padded); the chunkings are
+    compared in process (``test_reproducible_in_any_chunking_in_process``)."""
     _, runs = inprocess
     assert len(cluster.scheduler_info()["workers"]) == 2
-    for chunk in CHUNKS:
-        ds = fs.monte_carlo(_cfg(chunk=chunk), tmp_path / f"d{chunk}.zarr", client=cluster).load()
-        assert ds.attrs["complete"] == 1
-        # The same program on another process: the very same bits.
-        _bitwise(ds, runs[chunk], PARAMS + EXACT + SUMMARY_FLOATS + SERIES)
+    ds = fs.monte_carlo(_cfg(chunk=7), tmp_path / "d7.zarr", client=cluster).load()
+    assert ds.attrs["complete"] == 1
+    _bitwise(ds, runs[7], PARAMS + EXACT + SUMMARY_FLOATS + SERIES)
 
 
 SHARED = """\
@@ -319,6 +337,7 @@ series_saves = 21
 """
 
 
+@pytest.mark.verify
 def test_root_springs_can_be_dispersed():
     """Dispersed root springs and dashpots: each sample is the simulation of booms built with
     its drawn k_r and c_r; clamped booms refuse the dispersion."""
@@ -388,6 +407,7 @@ def _cli(*args, **kw):
     )
 
 
+@pytest.mark.verify
 def test_kill_9_then_resume_equals_an_uninterrupted_run(inprocess, tmp_path):
     """SIGKILL a CLI run mid-way; the same command resumes; the store equals a clean run's."""
     samples = 40
@@ -525,6 +545,7 @@ def _summaries_of(traj):
     }
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize("case", list(OPTION_CASES))
 def test_environment_and_control_options_inside_a_study(case, tmp_path):
     """A study with [aero], the magnetic B-dot damper or the bias wheel: each sample (its drawn
@@ -559,6 +580,7 @@ def test_environment_and_control_options_inside_a_study(case, tmp_path):
     assert min(changed) > 1e-5  # rad: the option acts, 100 x the programs' disagreement
 
 
+@pytest.mark.verify
 def test_killed_worker_and_client_then_resume_on_the_cluster(cluster, tmp_path):
     """A Dask run (the CLI as the client of the two-worker cluster) loses a worker process to
     SIGKILL mid-run, goes on on the other, and is then itself SIGKILLed; the study resumed on the
@@ -683,6 +705,7 @@ def test_final_amplitude_and_capture_recomputed_from_each_samples_angles(inproce
     assert not captured[ds["result"].values != 0].any()
 
 
+@pytest.mark.verify
 def test_cli_samples_chunk_size_and_workers_reach_the_store(inprocess, tmp_path, monkeypatch,
                                                             capsys):  # fmt: skip
     """``--samples 12 --chunk-size 7 --workers 2`` over a configuration of 3000 samples in chunks

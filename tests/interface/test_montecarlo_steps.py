@@ -47,6 +47,7 @@ def studies(tmp_path_factory):
     return out
 
 
+@pytest.mark.verify
 def test_fixed_steps_reproduce_the_adaptive_study(studies):
     fixed, adaptive = studies["fixed"], studies["adaptive"]
     n_fixed = fixed.attrs["step_plan_fixed_steps"]
@@ -79,6 +80,7 @@ def test_the_plan_is_recorded_and_consistent(studies):
     assert adaptive.fixed_steps == 0 and math.isinf(adaptive.error_ratio_limit)
 
 
+@pytest.mark.verify
 def test_samples_harder_than_the_probe_are_integrated_adaptively(studies, monkeypatch):
     # A plan whose error-ratio limit no sample meets: every sample is integrated again with
     # adaptive steps (in batches of REDO_BATCH), so the study equals the adaptive one.

@@ -102,6 +102,7 @@ def _line(text: str, start: str) -> str:
     return line
 
 
+@pytest.mark.verify
 def test_simulate_summary_gives_tip_deflection_in_the_plots_unit(simulated):
     from flexsat.io import load_results
     from flexsat.plots import trajectory_figure

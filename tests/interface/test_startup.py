@@ -138,6 +138,7 @@ def test_the_verbose_cache_line_says_off_however_the_cache_was_turned_off(monkey
     assert capsys.readouterr().err.rstrip().endswith("compiled and saved")
 
 
+@pytest.mark.verify
 def test_the_cache_is_written_then_reused(tmp_path, tiny):
     cache = tmp_path / "cache"
     env = _env(FLEXSAT_CACHE_DIR=str(cache), FLEXSAT_PROGRESS="1")
@@ -163,6 +164,7 @@ def test_the_cache_is_written_then_reused(tmp_path, tiny):
     assert _entries(folder) == written
 
 
+@pytest.mark.verify
 def test_no_cache_writes_nothing_and_quiet_prints_nothing(tmp_path, tiny):
     """``--no-cache`` alone (FLEXSAT_CACHE unset, a cache folder named: the flag, not the
     environment, turns it off; ``FLEXSAT_CACHE=0`` is ``cache_dir``'s, checked above): the

@@ -96,6 +96,7 @@ CHUNK_DAMAGE = {
 }
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize("case", list(CHUNK_DAMAGE))
 def test_damage_is_refused_by_the_report_and_repaired_by_resuming(finished, tmp_path, case):
     damage, refused, warned = CHUNK_DAMAGE[case]
@@ -264,6 +265,7 @@ def test_a_second_writer_fails_at_once_with_the_holder_named(finished, tmp_path,
     assert not (tmp_path / f".{path.name}.lock").exists()
 
 
+@pytest.mark.verify
 def test_two_concurrent_creations_of_one_store(finished, tmp_path):
     """Two CLI runs started together on one new store: each ends with the complete, verified
     store or one clear in-use line, never a traceback (no Errno 39 from the skeleton's rename)."""

@@ -147,6 +147,7 @@ CREATION = [
 ]
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize("point, signum", CREATION)
 def test_a_stop_while_the_store_is_created_leaves_no_store_or_a_whole_one(
     clean, folder, point, signum
@@ -188,6 +189,7 @@ OVERWRITE = [
 ]
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize("point, signum", OVERWRITE)
 def test_a_stop_while_overwrite_removes_the_old_store_leaves_it_whole_or_none(
     clean, folder, point, signum
@@ -245,6 +247,7 @@ def _assert_read_done_only(path, done_chunks, clean_values):
     return ds
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize(
     "point, signum",
     [

@@ -204,6 +204,7 @@ def test_simulate_under_jit_says_to_use_solve():
 _solve_jit = jax.jit(lambda sat, orbit, ic, ts: fs.solve(sat, orbit, ic, ts, settings=SETTINGS))
 
 
+@pytest.mark.verify
 def test_under_jit_a_valid_model_computes_what_the_eager_solve_does_and_a_bad_one_fails():
     ys_jit, result, _ = _solve_jit(SAT, ORBIT, IC, TS)
     ys, _, _ = fs.solve(SAT, ORBIT, IC, TS, settings=SETTINGS)

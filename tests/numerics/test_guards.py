@@ -119,6 +119,7 @@ def test_a_run_that_fits_its_budget_is_not_stopped():
     assert traj.num_steps <= 3600
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize("orientation", ["along_track", "radial"])
 def test_an_unstable_equilibrium_is_a_warning_as_the_modes_say(orientation):
     cfg = _cfg(attitude={"orientation": orientation})
@@ -181,6 +182,7 @@ _INTERRUPTED = textwrap.dedent(
 )
 
 
+@pytest.mark.verify
 def test_ctrl_c_inside_the_integration_stops_it_within_a_segment():
     # 1000 orbits are hundreds of segments; a Ctrl-C sent at the end of the second must end
     # simulate with KeyboardInterrupt after at most the one segment running when it landed

@@ -103,6 +103,7 @@ def test_cantilever_limit(m2):
     np.testing.assert_allclose(freqs, np.repeat(expected, 4), rtol=1e-7)
 
 
+@pytest.mark.verify
 def test_cantilever_with_cantilever_shapes_converges_from_above():
     # Shapes without the tip mass are only admissible for the tip-mass problem: Rayleigh-Ritz
     # gives upper bounds that fall towards the exact root as n grows.
@@ -208,6 +209,7 @@ def test_rigid_limit_debra_delp_region():
 # --- convergence in n --------------------------------------------------------------------------
 
 
+@pytest.mark.verify
 def test_frequencies_converge_with_n():
     # A light hub (recoil and rotation coupling active) and a negligible orbit rate, so the system
     # is M q'' + K q = 0 with nested polynomial subspaces: by the Rayleigh-Ritz (Poincare)
@@ -396,6 +398,7 @@ def test_equilibrium_with_a_neutral_direction_stays_finite():
     np.testing.assert_allclose(np.abs(np.asarray(eq.quaternion)), [1, 0, 0, 0], atol=1e-12)
 
 
+@pytest.mark.verify
 def test_linearize_predicts_small_motions_of_the_nonlinear_model():
     """expm(A t) x0 from ``linearize`` against a nonlinear simulation of a tiny perturbation
     (a 1 mm in-plane deflection of boom 1): they agree to second order in the amplitude."""

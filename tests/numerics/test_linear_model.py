@@ -88,6 +88,7 @@ def _nd(model):
     return model.M.shape[0]
 
 
+@pytest.mark.verify
 def test_eigenvalues_equal_those_of_modes(case):
     sat, orbit, law, model = case
     result = fs.modes(sat, orbit, torque_law=law)

@@ -1,7 +1,8 @@
 """The integrators' accuracy on the panel of ``tests/solver_panel.py``: one orbit of each case
 against its tight reference (Dopri8 at rtol 1e-11, cached in ``tests/data/solver_panel.npz`` with
 its own error estimate), at the default settings (the exponential integrator ``"exprk4"`` at
-rtol 1e-8, atol 1e-9) and with Dopri8 at rtol 1e-8, atol 1e-10 (the explicit reference option).
+rtol 1e-8, atol 1e-9) on every case, and with Dopri8 at rtol 1e-8, atol 1e-10 (the explicit
+reference option) on the cases of the default model's structure.
 
 Bounds (what a user of the default settings may rely on): pitch, yaw and roll within 1e-6 rad at
 every save; the tip-deflection time series within 1% of its largest value; the run's maximum and
@@ -53,6 +54,7 @@ def test_reference_panel_was_made_by_these_sources(reference):
     )
 
 
+@pytest.mark.verify
 def test_reference_panel_is_of_this_model(reference):
     # flexsat's model as the panel's runs saw it: each case's start, and the vector field and
     # observables at a perturbation of it. Rounding moves them ~1e-16 relative, a change of the
@@ -84,10 +86,26 @@ SETTINGS = {
     "default": None,
     "dopri8": fs.SolverSettings(rtol=1e-8, atol=1e-10, solver="dopri8"),
 }
+# Dopri8 on the cases of the default model's structure (n = 2, no loads): one compiled program
+# covers the regimes it is documented for (a soft boom, a tumble, a deflected boom, stiff booms;
+# docs/integrators.md). On the other structures (n = 1, 3, 4, the thermal, aero and control
+# models) it would integrate vector fields the default column already checks with another
+# solver, one compilation each: diffrax's Dopri8, not flexsat, would be what they test.
+DOPRI8_CASES = [
+    "default_n2",
+    "stiff_ej60",
+    "soft_100m",
+    "eccentric_e01",
+    "modal_1cm",
+    "libration_rate_1e-3",
+    "tumbling_0.01",
+    "undamped",
+]
+PAIRS = [(name, "default") for name in CASES] + [(name, "dopri8") for name in DOPRI8_CASES]
 
 
-@pytest.mark.parametrize("solver", list(SETTINGS))
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.verify
+@pytest.mark.parametrize("name, solver", PAIRS)
 def test_settings_meet_the_accuracy_bounds(reference, name, solver):
     cfg = case_config(name)
     kw = cfg.simulate_kwargs()

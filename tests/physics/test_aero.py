@@ -320,6 +320,7 @@ def test_cantilever_static_deflection(mode_shape, n_modes, rtol):
 # -- in the equations of motion -----------------------------------------------------------------
 
 
+@pytest.mark.verify
 def test_drag_in_equations_of_motion_and_gradient():
     # A hub box 0.3 m above the centre of mass: the drag gives a pitch torque tau2, balanced by the
     # gravity-gradient stiffness 3 n^2 (I1 - I3) at pitch psi = tau2 / (3 n^2 (I1 - I3)). Started

@@ -77,6 +77,7 @@ def test_rigid_closed_loop_matches_closed_form(gains, h):
     np.testing.assert_allclose(att, expected, rtol=1e-5, atol=1e-6 * N_RATE)
 
 
+@pytest.mark.verify
 def test_tip_sensor_destabilizes_flexible_booms_only():
     """Rate damping K = 2 N m s of the default satellite: collocated (hub) sensing damps every
     mode; the non-collocated tip sensor drives the antisymmetric bending modes unstable; the same
@@ -107,6 +108,7 @@ def _linear_coordinates(traj, eq):
     return np.concatenate([dth, dw, traj.modal_q, traj.modal_qdot], axis=1)
 
 
+@pytest.mark.verify
 def test_unstable_growth_rate_matches_nonlinear_simulation():
     # Start on the real part of the unstable eigenvector and project the nonlinear motion on its
     # left eigenvector: c(t) = l.x(t) = (eps/2) exp(lambda t) while the motion stays linear.

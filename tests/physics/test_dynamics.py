@@ -293,6 +293,7 @@ def _quat_to_dcm_reference(quat):
 RTOL = 1e-10
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize("name", list(CASES))
 def test_mass_matrix_matches_reference(name, getkey):
     sat, coeffs, _ref, ref_mass, _ = _case(name)
@@ -312,6 +313,7 @@ def test_mass_matrix_matches_reference(name, getkey):
         assert rel_err(inertia_tensor(coeffs, q), _ref_inertia(name)(q)) < RTOL
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize("name", ["dumbbell_n1", "swept_n3_damped", "polynomial_swept_n3"])
 def test_forces_match_reference(name, getkey):
     sat, coeffs, _ref, _, ref_forces = _case(name)

@@ -22,6 +22,7 @@ def _booms(tip_mass, root_stiffness=None):
     )
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize("root_stiffness", [None, [3.0, 30.0]])
 def test_thermal_force_is_the_curvature_integral_of_each_satellites_shapes(root_stiffness):
     """Q_a = (EJ kappa / L) int_0^1 phi_a'' ds, with phi the shapes of the plane (clamped, or on

@@ -137,6 +137,7 @@ def test_roots_against_boundary_determinant():
             np.testing.assert_allclose(lam, ref, rtol=1e-10)
 
 
+@pytest.mark.verify
 def test_cantilever_limit_frequencies_both_planes():
     # Inert hub, negligible orbital rate: the 4n boom frequencies are lam_k(kappa_p)^2 BASE, each
     # twice (two booms), for in-plane and out-of-plane root stiffnesses that differ.
@@ -206,6 +207,7 @@ def test_hinged_boom_libration_in_orbit():
     np.testing.assert_allclose(freqs, [in_plane] * 2 + [out_plane] * 2, rtol=1e-5)
 
 
+@pytest.mark.verify
 def test_gradient_of_frequency_wrt_root_stiffness():
     # d(boom frequency on its spring) / d(k_r), through the implicit root derivatives and the
     # shapes, against central differences of the model and of the determinant written here.
@@ -356,6 +358,7 @@ def _hinged_flexsat(n_rate, ej, g, r2):
         return fs.modes(fs.Satellite(hub, booms), orbit_with_rate(n_rate)).frequencies_rad_s
 
 
+@pytest.mark.verify
 @pytest.mark.parametrize(
     "n_rate, g, r2",
     [(1e-9, 0.2, 0.3), (float(np.sqrt(3.986004418e14 / 7178137.0**3)), 0.0, 0.0)],

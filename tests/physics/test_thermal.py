@@ -323,6 +323,7 @@ def test_lag_through_eclipse_matches_closed_form():
 # Differentiability through the simulation
 
 
+@pytest.mark.verify
 def test_thermally_driven_libration_and_gradient_vs_finite_differences():
     # Demonstration case and differentiability in one compiled function: swept booms (g = 0.3)
     # make the thermal bow asymmetric about the orbit normal, so the heating drives pitch;

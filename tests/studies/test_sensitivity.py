@@ -24,6 +24,7 @@ def sens():
 COLS = {"bending_stiffness": 7, "tip_mass": 6, "mount_angle": 8}
 
 
+@pytest.mark.verify
 def test_frequencies_match_modes(sens):
     sat, s = sens
     m = fs.modes(sat, ORBIT)
