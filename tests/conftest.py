@@ -3,10 +3,11 @@ import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 # The command line keeps compiled programs in ~/.cache/flexsat by default. The suite keeps them
-# in a folder of its own for the session, shared by both workers, the command lines they start
-# and the notebooks' kernels, and removed at the end: a program compiled by one test file or
-# process is loaded by the others (tests/interface/test_startup.py checks the cache itself, in
-# folders of its own). FLEXSAT_CACHE=0 in the environment runs the suite without it.
+# in a folder of its own for the session, shared by both workers and the command lines they
+# start, and removed at the end: a program compiled by one test file or process is loaded by the
+# others (only programs without host callbacks: all of a command line's, few of the library's,
+# whose runtime checks raise; tests/interface/test_startup.py checks the cache itself, in folders
+# of its own). FLEXSAT_CACHE=0 in the environment runs the suite without it.
 _SESSION_CACHE = None
 if "FLEXSAT_CACHE" not in os.environ:
     import tempfile
