@@ -59,6 +59,16 @@ _OBJECTIVE_UNITS = {"rms_pointing": "rad", "peak_pointing": "rad", "tip_deflecti
 DESIGN_VARIABLES = ("length", "tip_mass", "bending_stiffness", "mount_angle")
 
 
+def objective_of_observables(name: str, obs: dict):
+    """The design objective `name` (one of ``OBJECTIVES``, module docstring) of a run's
+    observables `obs` (``observables``: ``pitch``, ``yaw``, ``roll`` (T,) rad,
+    ``tip_deflection`` (T, 2, 3) m); a scalar, rad or m."""
+    if name == "tip_deflection":
+        return rms_tip_deflection(obs["tip_deflection"])
+    ang2 = obs["pitch"] ** 2 + obs["yaw"] ** 2 + obs["roll"] ** 2
+    return jnp.sqrt(jnp.mean(ang2) if name == "rms_pointing" else jnp.max(ang2))
+
+
 class DesignProblem(eqx.Module):
     """The design problem: objective and constraints as pure functions of the design vector x.
 
@@ -85,13 +95,7 @@ class DesignProblem(eqx.Module):
         sat, orbit, ic = self.model(x)
         ys, result, _ = solve(sat, orbit, ic, self.ts, settings=self.settings)
         obs = observables(coefficients(sat), ys, ic.orientation)
-        ang2 = obs["pitch"] ** 2 + obs["yaw"] ** 2 + obs["roll"] ** 2
-        if self.objective_name == "rms_pointing":
-            val = jnp.sqrt(jnp.mean(ang2))
-        elif self.objective_name == "peak_pointing":
-            val = jnp.sqrt(jnp.max(ang2))
-        else:
-            val = rms_tip_deflection(obs["tip_deflection"])
+        val = objective_of_observables(self.objective_name, obs)
         return jnp.where(result == diffrax.RESULTS.successful, val, jnp.inf)
 
     def first_bending_frequency(self, x):

@@ -210,18 +210,30 @@ def _residuals(
         adjoint=adjoint,
     )
     pred = observables(coefficients(sat), ys, ic.orientation)
+    r = residuals_of_observables(pred, obs, t_end)
+    ok = result == diffrax.RESULTS.successful
+    return jnp.where(ok, r, jnp.inf)
+
+
+def residuals_of_observables(pred: dict, obs: Observations, t_end):
+    """The weighted residuals (dimensionless, flat) of predicted observables `pred` (as
+    ``observables`` gives them at ``obs.times``) against `obs`, zero after `t_end` (s)."""
     inwin = obs.times <= t_end
     parts = []
     for name in sorted(obs.values):
         w = obs.weights[name] * inwin.reshape((-1,) + (1,) * (obs.values[name].ndim - 1))
         parts.append(jnp.ravel((pred[name] - obs.values[name]) * w))
-    r = jnp.concatenate(parts)
-    ok = result == diffrax.RESULTS.successful
-    return jnp.where(ok, r, jnp.inf)
+    return jnp.concatenate(parts)
 
 
 def _loss_z(z, transform: Transform, model, params, obs, t_end, settings):
     r = _residuals(transform.to_physical(z), model, params, obs, t_end, settings)
+    return loss_of_residuals(r, obs, t_end)
+
+
+def loss_of_residuals(r, obs: Observations, t_end):
+    """The misfit L = sum(r^2) / (2 m) of residuals `r` (``residuals_of_observables``), m the
+    number of weighted data up to `t_end` (s)."""
     m = jnp.maximum(
         jnp.sum(
             jnp.concatenate(
