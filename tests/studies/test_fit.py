@@ -4,7 +4,6 @@ in-plane modal displacement, which couples into pitch: without it the decrement 
 leave no trace in the attitude data."""
 
 import diffrax
-import equinox as eqx
 import jax
 import numpy as np
 import pytest
@@ -14,7 +13,6 @@ from helpers import default_like
 import flexsat as fs
 
 ORBIT_C = fs.Orbit()
-ORBIT_E = fs.Orbit(semi_major_axis=7.4e6, eccentricity=0.05)
 IC = fs.InitialConditions(angles=[0.02, 0.01, 0.0], q=[0.2, 0.05, 0.2, 0.0])
 
 
@@ -36,29 +34,37 @@ def short_data():
     return fs.observations(times, data, sigma={"pitch": sig})
 
 
-@pytest.mark.parametrize("orbit", [ORBIT_C, ORBIT_E], ids=["circular", "elliptic"])
-def test_misfit_gradient_matches_central_differences(short_data, orbit):
-    # Tight solver tolerances so that the finite difference (step 1e-4 relative) resolves the
-    # derivative to ~1e-7: the comparison at 1e-5 then tests the reverse-mode gradient.
-    kw = {"rtol": 1e-12, "atol": 1e-14}
-    base = default_like(n_modes=1, log_decrement=0.04)
+def test_misfit_reduction_value_and_gradient_on_a_fixed_trajectory(short_data):
+    """The misfit's reduction of predicted observables (no solve: its gradient through the
+    solve is tests/numerics/test_simulate.py's): L = sum(((pred - data) / sigma)^2) / (2 m)
+    over the m data up to t_end, and its gradient with respect to the prediction matches
+    central differences, over the whole record and over a window."""
+    from flexsat._studies._fit import loss_of_residuals, residuals_of_observables
 
-    def loss(ej, delta):
-        sat = eqx.tree_at(
-            lambda s: (s.booms.bending_stiffness, s.booms.log_decrement), base, (ej, delta)
-        )
-        return fs.misfit(sat, orbit, IC, short_data, "bending_stiffness,log_decrement", **kw)
+    data = np.asarray(short_data.values["pitch"])
+    times = np.asarray(short_data.times)
+    sig = 1.0 / float(short_data.weights["pitch"][0])
+    # A fixed prediction off the data by a few sigma, and a direction to differentiate along.
+    pred = data + 3 * sig * np.sin(times / 7.0)
+    v = np.cos(times / 5.0)
 
-    g = jax.grad(loss, argnums=(0, 1))(5.5, 0.04)
-    for i, (x0, h) in enumerate([(5.5, 5.5e-4), (0.04, 4e-6)]):
-        args = [5.5, 0.04]
-        args[i] = x0 + h
-        fp = float(loss(*args))
-        args[i] = x0 - h
-        fm = float(loss(*args))
-        fd = (fp - fm) / (2 * h)
-        assert abs(float(g[i]) - fd) <= 1e-5 * abs(fd), (i, float(g[i]), fd)
-        assert abs(fd) > 1e-3  # the data do depend on the parameter
+    def loss(p, t_end):
+        r = residuals_of_observables({"pitch": p}, short_data, t_end)
+        return loss_of_residuals(r, short_data, t_end)
+
+    for t_end in (times[-1], times[20]):
+        inwin = times <= t_end
+        expected = 0.5 * np.mean(((pred - data)[inwin] / sig) ** 2)
+        np.testing.assert_allclose(float(loss(jax.numpy.asarray(pred), t_end)), expected,
+                                   rtol=1e-12)  # fmt: skip
+        g = np.asarray(jax.grad(loss)(jax.numpy.asarray(pred), t_end))
+        assert np.all(g[~inwin] == 0.0)  # the data after the window do not count
+        # L is quadratic in the prediction: the central difference is exact but for rounding
+        # (~1e-16 L / h, measured 7e-10 relative at h = 1e-6 sigma).
+        h = 1e-6 * sig
+        fd = (float(loss(pred + h * v, t_end)) - float(loss(pred - h * v, t_end))) / (2 * h)
+        assert abs(fd) > 0.1 / sig  # a derivative worth testing (measured 0.8 / sigma)
+        np.testing.assert_allclose(float(g @ v), fd, rtol=3e-9)
 
 
 @pytest.mark.verify
@@ -117,6 +123,17 @@ def test_fit_adam_with_bounds_not_converged_returns_best(short_data):
     at_guess = float(fs.misfit(guess, ORBIT_C, IC, short_data, ["bending_stiffness"], **kw))
     at_best = float(fs.misfit(*res.model, short_data, ["bending_stiffness"], **kw))
     np.testing.assert_allclose(res.loss_history[0], at_guess, rtol=1e-10)
+    # The misfit is the reduction of the model's predicted observables (the reduction's
+    # gradient: the test above; the solve's: tests/numerics/test_simulate.py).
+    from flexsat._studies._fit import (
+        FIT_SETTINGS, loss_of_residuals, predicted_observables, residuals_of_observables,
+    )  # fmt: skip
+
+    t_end = short_data.times[-1]
+    pred = predicted_observables(res.model, short_data.times, FIT_SETTINGS.replace(**kw))
+    r = residuals_of_observables(pred, short_data, t_end)
+    np.testing.assert_allclose(float(loss_of_residuals(r, short_data, t_end)), at_best,
+                               rtol=1e-12)  # fmt: skip
     np.testing.assert_allclose(at_best, min(res.loss_history), rtol=1e-10)
     np.testing.assert_allclose(res.final_loss, at_best, rtol=1e-8)
     assert at_best < 0.99 * at_guess
