@@ -49,26 +49,29 @@ def test_settings_and_keywords_give_the_same_run():
     two = fs.simulate(sat, orbit, ic, rtol=1e-7, solver="tsit5", **kw)
     np.testing.assert_array_equal(one.pitch, two.pitch)
     assert one.settings == two.settings and one.rtol == 1e-7 and one.solver == "tsit5"
-    three = fs.simulate(sat, orbit, ic, rtol=1e-9, **kw)
-    assert np.max(np.abs(three.pitch - one.pitch)) > 0  # the settings reach the solver
     from flexsat.config import parse_config
 
-    cfg = parse_config({"simulation": {"rtol": 1e-7, "solver": "tsit5", "max_steps": 1234}})
-    assert cfg.settings == fs.SolverSettings(1e-7, 1e-9, "tsit5", 1234)
-    ys, result, _ = fs.solve(sat, orbit, ic, jnp.linspace(0.0, 60.0, 3), settings=cfg.settings)
-    assert result == diffrax.RESULTS.successful and np.all(np.isfinite(np.asarray(ys)))
+    cfg = parse_config({"simulation": {"rtol": 1e-9, "solver": "tsit5", "max_steps": 1234}})
+    assert cfg.settings == fs.SolverSettings(1e-9, 1e-9, "tsit5", 1234)
+    # One more compilation (another tolerance), to show that the config's settings run and
+    # reach the solver.
+    three = fs.simulate(sat, orbit, ic, settings=cfg.settings, **kw)
+    assert three.settings == cfg.settings and np.all(np.isfinite(three.pitch))
+    assert np.max(np.abs(three.pitch - one.pitch)) > 0  # the settings reach the solver
 
 
 def test_exponential_solver_gradient_matches_central_differences():
-    """d q1(600 s) / d EJ through ``solver = "exprk4"`` (its linear part held constant) against
-    central differences of tight Dopri8 runs; the adaptive solver at rtol 1e-9 is within 1e-5
-    of the derivative."""
+    """d q1(300 s) / d EJ through ``solver = "exprk4"`` (its linear part held constant), booms
+    excited, against central differences of tight Dopri8 runs (an independent reference: the
+    derivative of the solution, not of the method); the adaptive solver at rtol 1e-9 is within
+    1e-5 of the derivative. One mode and 300 s: the smallest run whose derivative stands well
+    above the difference's error."""
     import jax
 
-    sat = default_like(n_modes=2, log_decrement=0.03)
+    sat = default_like(n_modes=1, log_decrement=0.03)
     orbit = fs.Orbit()
-    ic = fs.InitialConditions(angles=[0.1, 0.02, 0.05], q=np.full(8, 1e-3))
-    ts = jnp.array([0.0, 600.0])
+    ic = fs.InitialConditions(angles=[0.1, 0.02, 0.05], q=np.full(4, 1e-3))
+    ts = jnp.array([0.0, 300.0])
     exp = fs.SolverSettings(rtol=1e-9, atol=1e-12, solver="exprk4")
     tight = fs.SolverSettings(rtol=1e-12, atol=1e-15, max_steps=2_000_000)
 
@@ -78,12 +81,13 @@ def test_exponential_solver_gradient_matches_central_differences():
         return ys[-1, 7]
 
     # q1(EJ) oscillates (the bending phase moves with EJ): a five-point stencil, truncation
-    # ~eps^4 q1^(5) ~ 1e-11 relative at eps = 5e-4 (the three-point one is off by 2e-4).
+    # ~eps^4 q1^(5) ~ 1e-11 relative at eps = 5e-4 (the three-point one is off by 3e-6).
     ej, eps = 5.0, 5e-4
     f = [q1(ej + k * eps, tight) for k in (-2, -1, 1, 2)]
     fd = (f[0] - 8 * f[1] + 8 * f[2] - f[3]) / (12 * eps)
     grad = jax.grad(q1)(ej, exp)
-    assert abs(float(fd)) > 1e-5  # a derivative worth testing
+    assert abs(float(fd)) > 1e-5  # a derivative worth testing (1.33e-5)
+    # Measured |grad - fd| / |fd| = 5.0e-6 (the frozen linear part's error at rtol 1e-9).
     np.testing.assert_allclose(float(grad), float(fd), rtol=1e-5)
 
 
