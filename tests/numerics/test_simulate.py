@@ -145,6 +145,12 @@ def test_pitch_libration_of_stiff_satellite_matches_rigid_frequency():
 
 
 # --- gradients through the solver --------------------------------------------------------------
+# The reverse-mode gradient through a whole adaptive solve of the default (exponential) solver,
+# for parameters of each part of the model: the satellite (EJ, which also enters the solver's
+# linear part, tip mass, damping), the orbit and the attitude; against an independent Dopri8
+# reference with the booms excited: tests/numerics/test_settings.py. The studies' objectives
+# (design, fit) are checked as reductions of a fixed run (tests/studies/test_design.py,
+# test_fit.py); the fixed-step gradient is tests/numerics/test_entry_properties.py's.
 
 HALF_ORBIT = float(fs.Orbit().period) / 2
 TS = np.linspace(0.0, HALF_ORBIT, 41)
