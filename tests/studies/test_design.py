@@ -1,7 +1,5 @@
 """Design (flexsat.design): gradients vs finite differences, and the optimum vs a grid scan."""
 
-import functools
-
 import equinox as eqx
 import jax
 import numpy as np
@@ -14,17 +12,6 @@ import flexsat as fs
 # libration, and more tip mass (more inertia about the pitch and roll axes) reduces it.
 ORBIT_E = fs.Orbit(semi_major_axis=7.4e6, eccentricity=0.05)
 IC = fs.InitialConditions()
-
-
-# Module-level jitted wrappers: problems of the same structure share one compiled program.
-@eqx.filter_jit
-def _objective(pb, x):
-    return pb.objective(x)
-
-
-@eqx.filter_jit
-def _gradient(pb, x):
-    return jax.grad(pb.objective)(x)
 
 
 @eqx.filter_jit
@@ -49,43 +36,56 @@ def problem():
     )
 
 
-@pytest.mark.parametrize(
-    "objective, orbit",
-    [
-        ("rms_pointing", fs.Orbit()),
-        ("rms_pointing", ORBIT_E),
-        ("peak_pointing", ORBIT_E),
-        ("tip_deflection", ORBIT_E),
-    ],
-    ids=["rms-circular", "rms-elliptic", "peak-elliptic", "tip-elliptic"],
-)
-def test_objective_gradients_match_central_differences(objective, orbit):
-    # Damping on, booms excited; tight tolerances so that the finite difference (step 1e-4
-    # relative) is good to ~1e-8 and the 1e-5 comparison tests the reverse-mode gradient. The
-    # default (exponential) solver at rtol 1e-10: its gradient error is 8e-7 of the gradient
-    # here (1.6e-4 at its default rtol 1e-8; docs/integrators.md).
-    sat = default_like(n_modes=1, log_decrement=0.03)
-    ic = fs.InitialConditions(angles=[0.05, 0.02, 0.01], q=[0.05, 0.02, 0.03, 0.0])
-    pb = fs.design_problem(
-        sat,
-        orbit,
-        ic,
-        variables=["length", "tip_mass"],
-        objective=objective,
-        orbits=0.1,
-        saves=11,
-        rtol=1e-10,
-        atol=1e-12,
-    )
-    f = functools.partial(_objective, pb)
-    x0 = np.array([15.0, 5.0])
-    g = np.asarray(_gradient(pb, x0))
-    for i in range(2):
-        h = 1e-4 * x0[i]
-        e = np.zeros(2)
-        e[i] = h
-        fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
-        assert abs(g[i] - fd) <= 1e-5 * abs(fd), (i, g[i], fd)
+def _fixed_observables():
+    """A fixed run's observables (no solve), 11 saves: librating angles and tip deflections."""
+    t = np.linspace(0.0, 1.0, 11)
+    angles = {
+        "pitch": 0.05 * np.cos(3.0 * t) + 0.01,
+        "yaw": 0.02 * np.sin(2.0 * t + 0.3),
+        "roll": 0.01 * np.cos(5.0 * t + 1.0),
+    }
+    k = np.arange(6.0).reshape(2, 3)
+    tips = 0.03 * np.cos(4.0 * t[:, None, None] + k) + 0.002 * k
+    return {**angles, "tip_deflection": tips}
+
+
+@pytest.mark.parametrize("objective", ["rms_pointing", "peak_pointing", "tip_deflection"])
+def test_objective_reductions_value_and_gradient_on_a_fixed_trajectory(objective):
+    """Each objective's reduction of a run's observables (no solve: the gradient through the
+    solve is tests/numerics/test_simulate.py's) is its formula (module docstring of
+    flexsat._studies._design), and its gradient with respect to every observable array matches
+    central differences along a direction."""
+    from flexsat._studies._design import objective_of_observables
+
+    obs = _fixed_observables()
+    a2 = obs["pitch"] ** 2 + obs["yaw"] ** 2 + obs["roll"] ** 2
+    expected = {
+        "rms_pointing": np.sqrt(np.mean(a2)),
+        "peak_pointing": np.sqrt(np.max(a2)),
+        "tip_deflection": np.sqrt(np.mean(np.sum(obs["tip_deflection"] ** 2, axis=(1, 2)) / 2)),
+    }[objective]
+
+    def f(o):
+        return objective_of_observables(objective, o)
+
+    np.testing.assert_allclose(float(f(obs)), expected, rtol=1e-14)
+    g = jax.grad(f)({k: jax.numpy.asarray(v) for k, v in obs.items()})
+    rng = np.random.default_rng(3)
+    v = {k: rng.standard_normal(x.shape) for k, x in obs.items()}
+    # Smooth in the observables (the peak's save is unique): truncation ~ (h |v|)^2 relative,
+    # rounding ~ 1e-16 f / h at h = 1e-6; measured |directional - fd| / |fd|: 1.0e-9 (rms,
+    # tip), 6e-11 (peak).
+    h = 1e-6
+    plus = {k: obs[k] + h * v[k] for k in obs}
+    minus = {k: obs[k] - h * v[k] for k in obs}
+    fd = (float(f(plus)) - float(f(minus))) / (2 * h)
+    directional = sum(float(np.sum(np.asarray(g[k]) * v[k])) for k in obs)
+    assert abs(fd) > 1e-3 * expected  # a derivative worth testing
+    np.testing.assert_allclose(directional, fd, rtol=5e-9)
+    if objective != "tip_deflection":  # the angles' objectives do not see the tips ...
+        assert not np.any(np.asarray(g["tip_deflection"]))
+    else:  # ... nor the tips' the angles
+        assert not any(np.any(np.asarray(g[k])) for k in ("pitch", "yaw", "roll"))
 
 
 def test_constraint_gradients_match_central_differences():
