@@ -1,5 +1,5 @@
-"""Identification (flexsat.fit): gradients vs finite differences, recovery from synthetic data,
-bad input. The synthetic record excites the booms with an initial antisymmetric (S-shaped)
+"""Identification (flexsat.fit): the misfit's reduction vs finite differences, recovery from
+synthetic data, bad input. The synthetic record excites the booms with an initial antisymmetric (S-shaped)
 in-plane modal displacement, which couples into pitch: without it the decrement and EJ would
 leave no trace in the attitude data."""
 
