@@ -466,6 +466,9 @@ def test_design_cli_success(tmp_path, capsys, monkeypatch):
         "d.json", "d.toml", "flexsat_design.png", "flexsat_design_libration.png"
     ]
     res = json.loads(out.read_text())
+    # The JSON names its units (the optimum's convergence is tests/studies/test_design.py's).
+    assert res["objective"] == "rms_pointing" and res["units"]["variables"] == {"tip_mass": "kg"}
+    assert res["units"]["objective_optimum"] == "rad" and res["units"]["total_mass_kg"] == "kg"
     cfg = load_config(path)
     m_opt = res["variables"]["tip_mass"]["optimum"]
     assert 1.0 <= m_opt <= 8.0
