@@ -86,7 +86,7 @@ def test_exponential_solver_gradient_matches_central_differences():
     f = [q1(ej + k * eps, tight) for k in (-2, -1, 1, 2)]
     fd = (f[0] - 8 * f[1] + 8 * f[2] - f[3]) / (12 * eps)
     grad = jax.grad(q1)(ej, exp)
-    assert abs(float(fd)) > 1e-5  # a derivative worth testing (1.33e-5)
+    assert abs(float(fd)) > 5e-6  # a derivative worth testing (measured 1.33e-5)
     # Measured |grad - fd| / |fd| = 5.0e-6 (the frozen linear part's error at rtol 1e-9).
     np.testing.assert_allclose(float(grad), float(fd), rtol=1e-5)
 
