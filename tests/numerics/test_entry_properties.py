@@ -243,6 +243,7 @@ def test_the_readme_gradient_of_an_out_of_range_parameter_is_refused_in_one_line
     assert ("is NaN" in text) == math.isnan(tip_mass)
 
 
+@pytest.mark.verify
 @settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(tip_mass=_finite(1.0, 10.0), stiffness=_finite(3.0, 20.0))
 def test_the_readme_gradient_of_perturbed_parameters_is_finite(tip_mass, stiffness):

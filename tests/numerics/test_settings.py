@@ -60,6 +60,7 @@ def test_settings_and_keywords_give_the_same_run():
     assert np.max(np.abs(three.pitch - one.pitch)) > 0  # the settings reach the solver
 
 
+@pytest.mark.verify
 def test_exponential_solver_gradient_matches_central_differences():
     """d q1(300 s) / d EJ through ``solver = "exprk4"`` (its linear part held constant), booms
     excited, against central differences of tight Dopri8 runs (an independent reference: the
@@ -91,6 +92,7 @@ def test_exponential_solver_gradient_matches_central_differences():
     np.testing.assert_allclose(float(grad), float(fd), rtol=1e-5)
 
 
+@pytest.mark.verify
 def test_exponential_solver_under_vmap_equals_the_single_solves():
     """A Monte Carlo chunk with ``solver = "exprk4"`` (each sample's own linear part, computed
     inside the vmapped program) gives each sample's single solve."""
@@ -110,6 +112,7 @@ def test_exponential_solver_under_vmap_equals_the_single_solves():
         assert int(steps[k]) == int(n)
 
 
+@pytest.mark.verify
 def test_exponential_solver_error_ratio_and_fixed_steps():
     """The exponential solver's recorded local error ratio is the PID controller's own measure
     (every accepted adaptive step has ratio <= 1, and the largest is near 1: the controller

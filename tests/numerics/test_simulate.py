@@ -79,6 +79,7 @@ def test_jacobi_integral_at_the_default_settings():
     assert np.max(np.abs(traj.modal_q)) > 1e-5 and np.max(np.abs(traj.pitch)) > 0.05
 
 
+@pytest.mark.verify
 def test_jacobi_integral_radial_orientation():
     traj = fs.simulate(
         _sat(),
@@ -236,6 +237,7 @@ def test_integration_failure_raises():
     assert "t = " in msg and "of" in msg
 
 
+@pytest.mark.verify
 def test_kvaerno5_agrees_with_dopri8():
     sat, orbit, ic = _sat(), fs.Orbit(), _ic()
     duration = 300.0  # a few boom periods
@@ -290,6 +292,7 @@ def test_segmented_simulate_takes_the_steps_of_one_solve():
     np.testing.assert_array_equal(traj.modal_qdot, ys[:, 7 + big_n : 7 + 2 * big_n])
 
 
+@pytest.mark.verify
 def test_long_runs_save_through_a_window_with_the_values_of_one_solve(monkeypatch):
     """A run of more saves than ``SAVE_WINDOW`` gives each segment a window of the saves from
     the first not yet made (buffers of the window's size, whatever the run's length); a segment
@@ -323,6 +326,7 @@ def test_long_runs_save_through_a_window_with_the_values_of_one_solve(monkeypatc
     np.testing.assert_array_equal(traj.true_anomaly, ys[:, 7 + 2 * big_n])
 
 
+@pytest.mark.verify
 def test_long_runs_derive_their_outputs_a_batch_at_a_time_with_the_same_values(monkeypatch):
     """The observables and the Jacobi integral of a long run are computed a batch of saves at a
     time (bounded memory); batched (7 saves a batch, the last one padded) they equal the outputs

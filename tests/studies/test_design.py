@@ -88,6 +88,7 @@ def test_objective_reductions_value_and_gradient_on_a_fixed_trajectory(objective
         assert not any(np.any(np.asarray(g[k])) for k in ("pitch", "yaw", "roll"))
 
 
+@pytest.mark.verify
 def test_constraint_gradients_match_central_differences():
     sat = default_like(n_modes=1, log_decrement=0.03)
     pb = fs.design_problem(
@@ -239,6 +240,7 @@ def test_design_cli_bad_input(tmp_path, capsys):
     assert "design.objective" in capsys.readouterr().err
 
 
+@pytest.mark.verify
 def test_design_reports_outer_and_inner_iterations_when_asked(problem):
     lines = []
     res = fs.design(

@@ -96,6 +96,7 @@ def test_fit_recovers_decrement_and_stiffness():
     np.testing.assert_allclose(res.initial, [0.06, 10.0])
 
 
+@pytest.mark.verify
 def test_fit_adam_with_bounds_not_converged_returns_best(short_data):
     guess = default_like(n_modes=1, log_decrement=0.03, EJ=5.5)
     with pytest.warns(UserWarning, match="did not converge"):
