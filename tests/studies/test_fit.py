@@ -127,7 +127,10 @@ def test_fit_adam_with_bounds_not_converged_returns_best(short_data):
     # The misfit is the reduction of the model's predicted observables (the reduction's
     # gradient: the test above; the solve's: tests/numerics/test_simulate.py).
     from flexsat._studies._fit import (
-        FIT_SETTINGS, loss_of_residuals, predicted_observables, residuals_of_observables,
+        FIT_SETTINGS,
+        loss_of_residuals,
+        predicted_observables,
+        residuals_of_observables,
     )  # fmt: skip
 
     t_end = short_data.times[-1]
