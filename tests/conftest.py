@@ -19,22 +19,13 @@ if "FLEXSAT_CACHE" not in os.environ:
 import jax
 import pytest
 
+from flexsat._interface import _cache
+
 jax.config.update("jax_enable_x64", True)
 
-_CACHE_COUNTS = {"hits": 0, "misses": 0}
-if os.environ["FLEXSAT_CACHE"].strip().lower() not in ("0", "false", "no", "off"):
-    from flexsat._interface import _cache
-
+if (_cache_path := _cache.cache_dir()) is not None:
     # This process's programs too (those without host callbacks: JAX keeps no others).
-    _cache.enable(_cache.cache_dir())
-
-    def _count(event: str, **kwargs) -> None:
-        if event == _cache.HITS_EVENT:
-            _CACHE_COUNTS["hits"] += 1
-        elif event == _cache.MISSES_EVENT:
-            _CACHE_COUNTS["misses"] += 1
-
-    jax.monitoring.register_event_listener(_count)
+    _cache.enable(_cache_path)
 
 
 @pytest.fixture(autouse=True)
@@ -143,8 +134,7 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     if _SESSION_CACHE is not None and not hasattr(config, "workerinput"):
         entries = sum(len(files) for _, _, files in os.walk(_SESSION_CACHE))
         terminalreporter.write_line(
-            f"compilation cache of the session: {entries} programs kept in {_SESSION_CACHE} "
-            f"(this process: {_CACHE_COUNTS['hits']} loaded, {_CACHE_COUNTS['misses']} compiled)"
+            f"compilation cache of the session: {entries} programs kept in {_SESSION_CACHE}"
         )
 
 

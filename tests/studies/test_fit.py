@@ -1,7 +1,7 @@
 """Identification (flexsat.fit): the misfit's reduction vs finite differences, recovery from
-synthetic data, bad input. The synthetic record excites the booms with an initial antisymmetric (S-shaped)
-in-plane modal displacement, which couples into pitch: without it the decrement and EJ would
-leave no trace in the attitude data."""
+synthetic data, bad input. The synthetic record excites the booms with an initial antisymmetric
+(S-shaped) in-plane modal displacement, which couples into pitch: without it the decrement and EJ
+would leave no trace in the attitude data."""
 
 import diffrax
 import jax
@@ -131,7 +131,7 @@ def test_fit_adam_with_bounds_not_converged_returns_best(short_data):
         loss_of_residuals,
         predicted_observables,
         residuals_of_observables,
-    )  # fmt: skip
+    )
 
     t_end = short_data.times[-1]
     pred = predicted_observables(res.model, short_data.times, FIT_SETTINGS.replace(**kw))
